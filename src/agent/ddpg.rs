@@ -1,0 +1,304 @@
+//! Deep deterministic policy gradient (Lillicrap et al. 2016) on preallocated buffers.
+
+use rand::{Rng, RngExt};
+use rand_distr::StandardNormal;
+
+use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers};
+use crate::env::{State, ACTION_DIM, STATE_DIM};
+use crate::nn::{Adam, Mlp, MlpBuffers, Real};
+
+/// A minibatch of transitions, column-major (`STATE_DIM x n` etc.), rewards already scaled.
+#[derive(Debug, Clone)]
+pub struct Batch<T = f32> {
+    /// s_t, one column per sample.
+    pub states: Vec<T>,
+    /// a_t.
+    pub actions: Vec<T>,
+    /// Scaled r_t.
+    pub rewards: Vec<T>,
+    /// s_{t+1}.
+    pub next_states: Vec<T>,
+}
+
+impl<T: Real> Batch<T> {
+    /// A zeroed batch of `n` samples.
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            states: vec![T::zero(); STATE_DIM * n],
+            actions: vec![T::zero(); ACTION_DIM * n],
+            rewards: vec![T::zero(); n],
+            next_states: vec![T::zero(); STATE_DIM * n],
+        }
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    /// True for a batch of no samples.
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+}
+
+/// What one update reports.
+#[derive(Debug)]
+pub struct UpdateOutcome<'a, T> {
+    /// delta_i = y_i - Q(s_i, a_i) before the update, per sample (scaled reward units).
+    pub td_errors: &'a [T],
+    /// The (weighted) mean squared TD error the critic descended.
+    pub critic_loss: f64,
+    /// Mean Q(s, mu(s)) the actor ascended.
+    pub actor_q: f64,
+}
+
+/// Actor, critic, their targets and optimisers, and every buffer an update needs.
+#[derive(Debug, Clone)]
+pub struct Ddpg<T: Real = f32> {
+    cfg: AgentConfig,
+    actor: Actor<T>,
+    actor_target: Vec<T>,
+    actor_grads: Vec<T>,
+    actor_opt: Adam<T>,
+    critic: Critic,
+    critic_params: Vec<T>,
+    critic_target: Vec<T>,
+    critic_grads: Vec<T>,
+    critic_opt: Adam<T>,
+    actor_buf: MlpBuffers<T>,
+    critic_buf: CriticBuffers<T>,
+    td: Vec<T>,
+    dq_da: Vec<T>,
+}
+
+impl<T: Real> Ddpg<T> {
+    /// A learner initialised from `rng` (SPEC §2: PyTorch-style fan-in bounds, small output layers).
+    pub fn new(cfg: AgentConfig, rng: &mut dyn Rng) -> Self {
+        let net = actor_net(&cfg.actor_hidden);
+        let critic = Critic::new(
+            &cfg.critic_state_hidden,
+            &cfg.critic_action_hidden,
+            &cfg.critic_joint_hidden,
+        );
+        let init = |layers: Vec<&crate::nn::Dense>, n: usize, rng: &mut dyn Rng| {
+            let mut p = vec![T::zero(); n];
+            let last = layers.len() - 1;
+            for (i, layer) in layers.into_iter().enumerate() {
+                layer.init(&mut p, (i == last).then_some(cfg.output_init_limit), rng);
+            }
+            p
+        };
+        let actor_params = init(net.layers.iter().collect(), net.num_params(), rng);
+        let critic_params = init(critic.layers().collect(), critic.num_params(), rng);
+        Self::from_params(cfg, net, actor_params, critic, critic_params)
+    }
+
+    fn from_params(
+        cfg: AgentConfig,
+        net: Mlp,
+        actor_params: Vec<T>,
+        critic: Critic,
+        critic_params: Vec<T>,
+    ) -> Self {
+        let b = cfg.batch_size;
+        let (na, nc) = (actor_params.len(), critic_params.len());
+        Self {
+            actor_buf: net.buffers(b),
+            critic_buf: critic.buffers(b),
+            actor_target: actor_params.clone(),
+            actor_grads: vec![T::zero(); na],
+            actor_opt: Adam::new(cfg.actor_optimizer, na),
+            actor: Actor::new(net, actor_params),
+            critic_target: critic_params.clone(),
+            critic_grads: vec![T::zero(); nc],
+            critic_opt: Adam::new(cfg.critic_optimizer, nc),
+            critic_params,
+            critic,
+            td: vec![T::zero(); b],
+            dq_da: vec![T::zero(); ACTION_DIM * b],
+            cfg,
+        }
+    }
+
+    /// The hyper-parameters.
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+
+    /// The action for `state`: mu(s), plus N(0, exploration_std^2) noise and clipping if `explore`.
+    pub fn act(&mut self, state: &State, explore: bool, rng: &mut dyn Rng) -> [f64; 2] {
+        let mut a = self.actor.action(state);
+        if explore {
+            for ai in &mut a {
+                let n: f64 = rng.sample(StandardNormal);
+                *ai = (*ai + self.cfg.exploration_std * n).clamp(-1.0, 1.0);
+            }
+        }
+        a
+    }
+
+    /// One DDPG update on `batch` (of `batch_size` samples). `weights` scale each sample's
+    /// squared TD error (importance sampling); None means all ones. The TD target always
+    /// bootstraps: episodes end by a time limit, never in a terminal state.
+    pub fn update(&mut self, batch: &Batch<T>, weights: Option<&[T]>) -> UpdateOutcome<'_, T> {
+        let n = self.cfg.batch_size;
+        assert_eq!(batch.len(), n, "batch size differs from agent.batch_size");
+        let inv_n = T::of_f64(1.0 / n as f64);
+        let gamma = T::of_f64(self.cfg.gamma);
+        let net = &self.actor.net;
+
+        // Critic: y = r + gamma Q'(s', mu'(s')), minimise mean w (y - Q(s, a))^2.
+        net.forward(
+            &self.actor_target,
+            &[&batch.next_states],
+            &mut self.actor_buf,
+        );
+        let next_actions = self.actor_buf.output();
+        self.critic.forward(
+            &self.critic_target,
+            &batch.next_states,
+            next_actions,
+            &mut self.critic_buf,
+        );
+        for (td, (&r, &q_next)) in self
+            .td
+            .iter_mut()
+            .zip(batch.rewards.iter().zip(self.critic_buf.q()))
+        {
+            *td = r + gamma * q_next;
+        }
+        self.critic.forward(
+            &self.critic_params,
+            &batch.states,
+            &batch.actions,
+            &mut self.critic_buf,
+        );
+        self.td
+            .iter_mut()
+            .zip(self.critic_buf.q())
+            .for_each(|(td, &q)| *td -= q);
+        let mut critic_loss = 0.0;
+        let two_over_n = T::of_f64(2.0) * inv_n;
+        for (i, (dq, &delta)) in self
+            .critic_buf
+            .q_grad_mut()
+            .iter_mut()
+            .zip(&self.td)
+            .enumerate()
+        {
+            let w = weights.map_or(T::one(), |w| w[i]);
+            critic_loss += (w * delta * delta).as_f64();
+            *dq = -two_over_n * w * delta;
+        }
+        self.critic.backward_params(
+            &self.critic_params,
+            &batch.states,
+            &batch.actions,
+            &mut self.critic_buf,
+            &mut self.critic_grads,
+        );
+        let tau = self.cfg.tau;
+        self.critic_opt.step(
+            &mut self.critic_params,
+            &self.critic_grads,
+            Some((&mut self.critic_target, tau)),
+        );
+
+        // Actor: ascend mean Q(s, mu(s)) through dQ/da.
+        net.forward(&self.actor.params, &[&batch.states], &mut self.actor_buf);
+        self.critic.forward(
+            &self.critic_params,
+            &batch.states,
+            self.actor_buf.output(),
+            &mut self.critic_buf,
+        );
+        let actor_q = self.critic_buf.q().iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
+        self.critic_buf
+            .q_grad_mut()
+            .iter_mut()
+            .for_each(|g| *g = -inv_n);
+        let pi = self.actor_buf.output();
+        self.critic.backward_action(
+            &self.critic_params,
+            &batch.states,
+            pi,
+            &mut self.critic_buf,
+            &mut self.dq_da,
+        );
+        self.actor_buf
+            .output_grad_mut()
+            .copy_from_slice(&self.dq_da);
+        net.backward(
+            &self.actor.params,
+            &[&batch.states],
+            &mut self.actor_buf,
+            Some(&mut self.actor_grads),
+            &mut [None],
+        );
+        self.actor_opt.step(
+            &mut self.actor.params,
+            &self.actor_grads,
+            Some((&mut self.actor_target, tau)),
+        );
+
+        UpdateOutcome {
+            td_errors: &self.td,
+            critic_loss: critic_loss / n as f64,
+            actor_q,
+        }
+    }
+
+    /// Floating-point operations of one [`update`](Self::update): see [`update_flops`].
+    pub fn update_flops(&self) -> f64 {
+        update_flops(&self.cfg)
+    }
+
+    /// The actor (for evaluation and saving).
+    pub fn actor(&self) -> &Actor<T> {
+        &self.actor
+    }
+
+    /// The critic's layers and parameters.
+    pub fn critic(&self) -> (&Critic, &[T]) {
+        (&self.critic, &self.critic_params)
+    }
+
+    /// The gradients of the last update: (actor, critic).
+    pub fn gradients(&self) -> (&[T], &[T]) {
+        (&self.actor_grads, &self.critic_grads)
+    }
+
+    /// Mutable access to both parameter vectors, for gradient checks: (actor, critic).
+    pub fn params_mut(&mut self) -> (&mut [T], &mut [T]) {
+        (&mut self.actor.params, &mut self.critic_params)
+    }
+
+    /// True if every parameter of both networks is finite.
+    pub fn is_finite(&self) -> bool {
+        self.actor
+            .params
+            .iter()
+            .chain(&self.critic_params)
+            .all(|v| v.is_finite())
+    }
+}
+
+/// Floating-point operations of one DDPG update at `cfg`'s sizes, counted from the layer
+/// shapes (2 per multiply-accumulate of the matrix products; element-wise work excluded).
+pub fn update_flops(cfg: &AgentConfig) -> f64 {
+    let net = actor_net(&cfg.actor_hidden);
+    let critic = Critic::new(
+        &cfg.critic_state_hidden,
+        &cfg.critic_action_hidden,
+        &cfg.critic_joint_hidden,
+    );
+    let actor = net.macs();
+    let actor_inner = actor - net.layers[0].macs();
+    let (critic_fwd, critic_params_bwd, critic_action_bwd) = critic.macs_per_sample();
+    // Critic step: target actor and critic forward, critic forward, backward to every parameter.
+    let critic_step = actor + 2 * critic_fwd + critic_params_bwd;
+    // Actor step: actor forward, critic forward, backward to the action, actor backward.
+    let actor_step = actor + critic_fwd + critic_action_bwd + actor + actor_inner;
+    2.0 * (critic_step + actor_step) as f64 * cfg.batch_size as f64
+}

@@ -1,0 +1,13 @@
+//! The DDPG learner shared by DDPG, PER-DDPG and AERDPG (they differ only in replay sampling).
+
+mod actor;
+mod config;
+mod critic;
+mod ddpg;
+mod weights;
+
+pub use actor::{actor_net, Actor};
+pub use config::AgentConfig;
+pub use critic::{Critic, CriticBuffers};
+pub use ddpg::{update_flops, Batch, Ddpg, UpdateOutcome};
+pub use weights::{load_actor, save_weights, WeightsError};

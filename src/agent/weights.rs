@@ -1,0 +1,78 @@
+//! Saving and loading trained networks: raw little-endian f32 files, shapes from the config.
+
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use super::{actor_net, Actor, Ddpg};
+
+/// File name of the actor's parameters in a run directory.
+pub const ACTOR_FILE: &str = "actor.f32";
+/// File name of the critic's parameters in a run directory.
+pub const CRITIC_FILE: &str = "critic.f32";
+
+/// Why weights could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum WeightsError {
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: io::Error,
+    },
+    /// The file holds another number of parameters than the configured shape needs.
+    #[error(
+        "{path} holds {found} parameters, but agent.actor_hidden = {hidden:?} needs {expected}"
+    )]
+    Shape {
+        /// The file.
+        path: PathBuf,
+        /// Parameters found.
+        found: usize,
+        /// Parameters the shape needs.
+        expected: usize,
+        /// The configured hidden widths.
+        hidden: Vec<usize>,
+    },
+}
+
+fn to_bytes(params: &[f32]) -> Vec<u8> {
+    params.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// Writes the actor and critic parameters into `dir` (each file via a temporary and a rename).
+pub fn save_weights(dir: &Path, agent: &Ddpg<f32>) -> io::Result<()> {
+    for (name, params) in [
+        (ACTOR_FILE, &agent.actor().params[..]),
+        (CRITIC_FILE, agent.critic().1),
+    ] {
+        crate::fsutil::write_atomic(&dir.join(name), &to_bytes(params))?;
+    }
+    Ok(())
+}
+
+/// Reads the actor of hidden widths `hidden` saved in `dir`.
+pub fn load_actor(dir: &Path, hidden: &[usize]) -> Result<Actor<f32>, WeightsError> {
+    let path = dir.join(ACTOR_FILE);
+    let bytes = fs::read(&path).map_err(|source| WeightsError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let net = actor_net(hidden);
+    let expected = net.num_params();
+    if bytes.len() != 4 * expected {
+        return Err(WeightsError::Shape {
+            path,
+            found: bytes.len() / 4,
+            expected,
+            hidden: hidden.to_vec(),
+        });
+    }
+    let params = bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    Ok(Actor::new(net, params))
+}

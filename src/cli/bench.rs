@@ -1,0 +1,243 @@
+//! `auvtrack bench`: environment steps/s, learner updates/s and GFLOP/s, replay costs.
+
+use std::hint::black_box;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use rand::RngExt;
+
+use super::config_with;
+use crate::agent::{Batch, Ddpg};
+use crate::config::Config;
+use crate::env::{Pd, Policy, Start, TrackingEnv};
+use crate::fpmode::FlushDenormals;
+use crate::replay::{Adaptive, Algorithm, Sampler};
+use crate::rng::{stream, Stream};
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Target {
+    /// Environment steps per second with the PD controller.
+    Env,
+    /// Learner updates per second and achieved GFLOP/s.
+    Update,
+    /// Replay sampling and priority-update cost per sampler.
+    Replay,
+}
+
+/// Arguments of `auvtrack bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// What to measure.
+    #[arg(value_enum)]
+    target: Target,
+    /// Repetitions (the median is reported).
+    #[arg(long, default_value_t = 7)]
+    reps: usize,
+    /// Override a config key, e.g. --set agent.batch_size=128 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Median of `reps` timings of `f`, in seconds.
+fn median_secs(reps: usize, mut f: impl FnMut()) -> (f64, Vec<f64>) {
+    let mut times: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let all = times.clone();
+    times.sort_by(f64::total_cmp);
+    (times[times.len() / 2], all)
+}
+
+/// Environment steps per second (PD controller, one thread).
+pub fn env_steps_per_sec(cfg: &Config, reps: usize) -> (f64, Vec<f64>) {
+    const STEPS: usize = 2_000_000;
+    let mut env = TrackingEnv::new(cfg.env.clone());
+    let mut rng = stream(0, Stream::Environment);
+    let mut pd = Pd {
+        dt: cfg.env.dt,
+        ..cfg.eval.pd
+    };
+    let (secs, all) = median_secs(reps, || {
+        let mut s = env.reset(Start::Train, 0.5, &mut rng);
+        let mut acc = 0.0;
+        for _ in 0..STEPS {
+            if env.steps() == cfg.env.steps_per_episode {
+                s = env.reset(Start::Train, 0.5, &mut rng);
+            }
+            let step = env.step(pd.act(&s, &mut rng), &mut rng);
+            acc += step.reward;
+            s = step.state;
+        }
+        black_box(acc);
+    });
+    (
+        STEPS as f64 / secs,
+        all.iter().map(|t| STEPS as f64 / t).collect(),
+    )
+}
+
+/// A learner and a random batch at `cfg`'s sizes.
+fn learner(cfg: &Config) -> (Ddpg<f32>, Batch<f32>) {
+    let mut rng = stream(0, Stream::Init);
+    let agent = Ddpg::<f32>::new(cfg.agent.clone(), &mut rng);
+    let mut batch = Batch::zeros(cfg.agent.batch_size);
+    for v in batch.states.iter_mut().chain(batch.next_states.iter_mut()) {
+        *v = rng.random_range(-1.0..1.0);
+    }
+    for v in batch.actions.iter_mut() {
+        *v = rng.random_range(-1.0..1.0);
+    }
+    for v in batch.rewards.iter_mut() {
+        *v = rng.random_range(-0.05..0.0);
+    }
+    (agent, batch)
+}
+
+/// Updates per second (median of `reps` blocks of `updates`) and FLOPs per update.
+pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, Vec<f64>) {
+    let _fp = FlushDenormals::enable();
+    let (mut agent, batch) = learner(cfg);
+    for _ in 0..500 {
+        black_box(agent.update(&batch, None).critic_loss);
+    }
+    let (secs, all) = median_secs(reps, || {
+        for _ in 0..updates {
+            black_box(agent.update(&batch, None).critic_loss);
+        }
+    });
+    (
+        updates as f64 / secs,
+        agent.update_flops(),
+        all.iter().map(|t| updates as f64 / t).collect(),
+    )
+}
+
+/// Microseconds per sample-and-update of one batch from a full buffer, per sampler, and of one
+/// alpha re-derivation.
+pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
+    const CALLS: usize = 20_000;
+    let cap = cfg.replay.capacity;
+    let b = cfg.agent.batch_size;
+    let mut rng = stream(0, Stream::Replay);
+    let mut out = Vec::new();
+    let fill = |sampler: &mut dyn Sampler, rng: &mut crate::rng::RunRng| {
+        let mut idx = vec![0; b];
+        let mut td = vec![0f32; b];
+        for slot in 0..cap {
+            sampler.on_insert(slot, slot + 1);
+        }
+        for start in (0..cap).step_by(b) {
+            for (k, i) in idx.iter_mut().enumerate() {
+                *i = (start + k) % cap;
+            }
+            td.iter_mut().for_each(|d| *d = rng.random_range(0.0..2.0));
+            sampler.update(&idx, &td);
+        }
+    };
+    let mut replay = cfg.replay.clone();
+    replay.alpha.begin_episode = 0;
+    for algo in Algorithm::ALL {
+        let mut sampler = algo.sampler(&replay, cfg.train.episodes);
+        sampler.begin_episode(500);
+        fill(sampler.as_mut(), &mut rng);
+        let mut idx = vec![0; b];
+        let mut w = vec![1f32; b];
+        let td: Vec<f32> = (0..b).map(|_| rng.random_range(0.0..2.0)).collect();
+        let (secs, _) = median_secs(reps, || {
+            for _ in 0..CALLS {
+                sampler.sample(cap, &mut rng, &mut idx, &mut w);
+                sampler.update(&idx, &td);
+            }
+        });
+        out.push((algo, secs / CALLS as f64 * 1e6));
+    }
+    let mut adaptive = Adaptive::new(&replay, cfg.train.episodes);
+    fill(&mut adaptive, &mut rng);
+    let mut alpha = 0.5;
+    let (secs, _) = median_secs(reps, || {
+        alpha = if alpha == 0.5 { 0.501 } else { 0.5 };
+        adaptive.set_alpha(alpha);
+    });
+    (out, secs * 1e6)
+}
+
+/// Runs `auvtrack bench`.
+pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    let cfg = config_with(&args.overrides)?;
+    let reps = args.reps.max(5);
+    match args.target {
+        Target::Env => {
+            let (median, all) = env_steps_per_sec(&cfg, reps);
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "steps_per_sec": median, "reps": all, "p": cfg.env.p })
+                );
+            } else {
+                println!(
+                    "env: {:.2} M steps/s (median of {reps}; p = {}; PD controller, one thread)",
+                    median / 1e6,
+                    cfg.env.p
+                );
+                println!("  reps: {}", fmt_list(&all, 1e-6, "M"));
+            }
+        }
+        Target::Update => {
+            let (median, flops, all) = updates_per_sec(&cfg, reps, 2000);
+            let gflops = median * flops / 1e9;
+            let a = &cfg.agent;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "updates_per_sec": median, "gflops": gflops, "mflop_per_update": flops / 1e6,
+                        "reps": all, "batch_size": a.batch_size, "actor_hidden": a.actor_hidden })
+                );
+            } else {
+                println!(
+                    "update: {median:.0} updates/s, {gflops:.1} GFLOP/s ({:.1} MFLOP/update; batch {}, actor {:?}, critic {:?}+{:?}->{:?}; median of {reps} x 2000)",
+                    flops / 1e6, a.batch_size, a.actor_hidden, a.critic_state_hidden, a.critic_action_hidden, a.critic_joint_hidden
+                );
+                println!("  reps: {}", fmt_list(&all, 1.0, ""));
+            }
+        }
+        Target::Replay => {
+            let (per_sampler, rederive) = replay_costs(&cfg, reps);
+            let (update_rate, _, _) = updates_per_sec(&cfg, 5, 500);
+            let update_us = 1e6 / update_rate;
+            if args.json {
+                let mut v = serde_json::Map::new();
+                for (algo, us) in &per_sampler {
+                    v.insert(algo.name().into(), serde_json::json!({ "sample_update_us": us, "share_of_update": us / update_us }));
+                }
+                v.insert("alpha_rederive_us".into(), rederive.into());
+                v.insert("learner_update_us".into(), update_us.into());
+                println!("{}", serde_json::Value::Object(v));
+            } else {
+                println!(
+                    "replay (buffer {}, batch {}; medians of {reps}):",
+                    cfg.replay.capacity, cfg.agent.batch_size
+                );
+                for (algo, us) in &per_sampler {
+                    println!("  {:<9} sample+update {us:>7.2} us  ({:.2} % of one {update_us:.0} us learner update)", algo.name(), 100.0 * us / update_us);
+                }
+                println!("  alpha re-derivation {rederive:.0} us (at most once per episode)");
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn fmt_list(v: &[f64], scale: f64, unit: &str) -> String {
+    v.iter()
+        .map(|x| format!("{:.2}{unit}", x * scale))
+        .collect::<Vec<_>>()
+        .join(" ")
+}

@@ -1,0 +1,75 @@
+//! Command-line interface: one module per subcommand.
+
+mod bench;
+mod eval;
+mod experiment;
+mod train;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::config::{Config, ConfigError};
+
+/// Deep RL for AUV target tracking (Shi et al. 2022): DDPG, PER-DDPG and AERDPG.
+#[derive(Debug, Parser)]
+#[command(name = "auvtrack", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Evaluate a controller (pd, zero, random, or a trained run) and print Tables 3/4 metrics.
+    Eval(eval::EvalArgs),
+    /// Train one run and print one line per episode.
+    Train(train::TrainArgs),
+    /// Measure speed: environment steps, learner updates, replay sampling.
+    Bench(bench::BenchArgs),
+    /// List an experiment's runs, their state and the estimated time.
+    Plan(experiment::PlanArgs),
+    /// Run an experiment's runs in parallel, skipping those already done.
+    Run(experiment::RunArgs),
+}
+
+/// A usage error: a bad flag value or config key (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+impl From<ConfigError> for UsageError {
+    fn from(e: ConfigError) -> Self {
+        UsageError(format!("invalid setting {e}"))
+    }
+}
+
+/// Exit code for an error: 2 for usage and configuration errors, 1 otherwise.
+pub fn exit_code(err: &anyhow::Error) -> u8 {
+    if err
+        .chain()
+        .any(|c| c.is::<UsageError>() || c.is::<ConfigError>())
+    {
+        2
+    } else {
+        1
+    }
+}
+
+/// The default config with `--set` overrides applied.
+pub(crate) fn config_with(overrides: &[String]) -> Result<Config, UsageError> {
+    let mut cfg = Config::default();
+    cfg.apply_overrides(overrides)?;
+    Ok(cfg)
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Eval(args) => eval::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Bench(args) => bench::run(args),
+        Command::Plan(args) => experiment::plan(args),
+        Command::Run(args) => experiment::run(args),
+    }
+}

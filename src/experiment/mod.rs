@@ -1,0 +1,10 @@
+//! Declarative experiments: a TOML spec, its expansion into runs, and the parallel runner.
+
+pub mod plan;
+pub mod run_dir;
+pub mod runner;
+pub mod spec;
+
+pub use plan::{expand, PlannedRun};
+pub use run_dir::{RunDir, RunState};
+pub use spec::{Spec, SpecError};

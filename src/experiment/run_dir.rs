@@ -1,0 +1,138 @@
+//! One run's directory: its files, its state, and the DONE marker that seals it.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::io::{self, Read};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::fsutil::write_atomic;
+
+/// The marker written last, once every other file is complete.
+pub const DONE: &str = "DONE";
+/// Written when a run failed, with the reason.
+pub const FAILED: &str = "FAILED";
+
+/// What a run directory holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunState {
+    /// DONE is present and every file it lists has the hash it records.
+    Done,
+    /// Started but not finished (or DONE does not match its files): to be redone.
+    Partial,
+    /// Failed, with the reason.
+    Failed(String),
+    /// Never started.
+    Pending,
+}
+
+impl RunState {
+    /// One word for tables.
+    pub fn word(&self) -> &'static str {
+        match self {
+            RunState::Done => "done",
+            RunState::Partial => "partial",
+            RunState::Failed(_) => "failed",
+            RunState::Pending => "pending",
+        }
+    }
+}
+
+/// The contents of DONE: each file's SHA-256.
+#[derive(Debug, Serialize, Deserialize)]
+struct DoneMarker {
+    files: BTreeMap<String, String>,
+}
+
+/// `results/<experiment>/<run-id>/`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunDir {
+    /// The directory.
+    pub path: PathBuf,
+}
+
+/// SHA-256 of a file, hex.
+pub fn file_sha256(path: &Path) -> io::Result<String> {
+    let mut f = fs::File::open(path)?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+impl RunDir {
+    /// The directory of run `id` of the experiment directory `experiment_dir`.
+    pub fn new(experiment_dir: &Path, id: &str) -> Self {
+        Self {
+            path: experiment_dir.join(id),
+        }
+    }
+
+    /// A file inside the run directory.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// The run's state, verifying DONE against the files' hashes.
+    pub fn state(&self) -> RunState {
+        if !self.path.exists() {
+            return RunState::Pending;
+        }
+        if self.file(DONE).exists() {
+            return if self.verify() {
+                RunState::Done
+            } else {
+                RunState::Partial
+            };
+        }
+        match fs::read_to_string(self.file(FAILED)) {
+            Ok(reason) => RunState::Failed(reason.trim().to_string()),
+            Err(_) => RunState::Partial,
+        }
+    }
+
+    fn verify(&self) -> bool {
+        let Ok(text) = fs::read_to_string(self.file(DONE)) else {
+            return false;
+        };
+        let Ok(marker) = serde_json::from_str::<DoneMarker>(&text) else {
+            return false;
+        };
+        !marker.files.is_empty()
+            && marker
+                .files
+                .iter()
+                .all(|(name, hash)| file_sha256(&self.file(name)).is_ok_and(|h| &h == hash))
+    }
+
+    /// Empties the directory (a partial or failed run is redone from scratch) and creates it.
+    pub fn reset(&self) -> io::Result<()> {
+        if self.path.exists() {
+            fs::remove_dir_all(&self.path)?;
+        }
+        fs::create_dir_all(&self.path)
+    }
+
+    /// Seals the run: writes DONE (atomically, last) with the hashes of `files`.
+    pub fn mark_done(&self, files: &[&str]) -> io::Result<()> {
+        let mut hashes = BTreeMap::new();
+        for name in files {
+            hashes.insert(name.to_string(), file_sha256(&self.file(name))?);
+        }
+        let text = serde_json::to_string_pretty(&DoneMarker { files: hashes }).expect("serialises");
+        write_atomic(&self.file(DONE), text.as_bytes())
+    }
+
+    /// Records a failure and its reason.
+    pub fn mark_failed(&self, reason: &str) -> io::Result<()> {
+        write_atomic(&self.file(FAILED), format!("{reason}\n").as_bytes())
+    }
+}

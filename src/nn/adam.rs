@@ -1,0 +1,140 @@
+//! Adam with bias correction (PyTorch's form), fused with the soft target update.
+
+use serde::{Deserialize, Serialize};
+
+use super::Real;
+
+/// Adam's hyper-parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamConfig {
+    /// Learning rate.
+    pub lr: f64,
+    /// Decay of the first moment.
+    pub beta1: f64,
+    /// Decay of the second moment.
+    pub beta2: f64,
+    /// Added to the denominator.
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        Self {
+            lr: 5e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
+    }
+}
+
+/// The optimiser state of one parameter vector.
+#[derive(Debug, Clone)]
+pub struct Adam<T> {
+    cfg: AdamConfig,
+    steps: u64,
+    m: Vec<T>,
+    v: Vec<T>,
+}
+
+impl<T: Real> Adam<T> {
+    /// Zero moments for `n` parameters.
+    pub fn new(cfg: AdamConfig, n: usize) -> Self {
+        Self {
+            cfg,
+            steps: 0,
+            m: vec![T::zero(); n],
+            v: vec![T::zero(); n],
+        }
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// One Adam step on `params` from `grads`, and in the same pass the soft update
+    /// `target <- target + tau (params - target)` (skipped when `target` is None).
+    ///
+    /// `p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`, as torch.optim.Adam.
+    pub fn step(&mut self, params: &mut [T], grads: &[T], target: Option<(&mut [T], f64)>) {
+        self.steps += 1;
+        let c = self.cfg;
+        let t = self.steps as i32;
+        let step_size = T::of_f64(c.lr / (1.0 - c.beta1.powi(t)));
+        let inv_sqrt_bc2 = T::of_f64(1.0 / (1.0 - c.beta2.powi(t)).sqrt());
+        let (b1, b2, eps) = (T::of_f64(c.beta1), T::of_f64(c.beta2), T::of_f64(c.eps));
+        let (one_b1, one_b2) = (T::of_f64(1.0 - c.beta1), T::of_f64(1.0 - c.beta2));
+        let n = params.len();
+        assert!(grads.len() == n && self.m.len() == n && self.v.len() == n);
+        let moments = self.m.iter_mut().zip(self.v.iter_mut());
+        let update = |p: &mut T, g: T, (m, v): (&mut T, &mut T)| {
+            *m = b1 * *m + one_b1 * g;
+            *v = b2 * *v + one_b2 * g * g;
+            *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+        };
+        match target {
+            Some((target, tau)) => {
+                assert_eq!(target.len(), n);
+                let tau = T::of_f64(tau);
+                for (((p, &g), mv), tp) in params.iter_mut().zip(grads).zip(moments).zip(target) {
+                    update(p, g, mv);
+                    *tp += tau * (*p - *tp);
+                }
+            }
+            None => {
+                for ((p, &g), mv) in params.iter_mut().zip(grads).zip(moments) {
+                    update(p, g, mv);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_adam_steps_match_hand_computation() {
+        let cfg = AdamConfig {
+            lr: 0.1,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        };
+        let mut adam = Adam::<f64>::new(cfg, 1);
+        let mut p = [1.0];
+        let mut target = [0.0];
+        adam.step(&mut p, &[0.5], Some((&mut target, 0.01)));
+        // Step 1: m = 0.05, v = 0.00025; mhat = 0.5, sqrt(vhat) = 0.5 -> p = 1 - 0.1 * 0.5/(0.5+1e-8).
+        let p1 = 1.0 - 0.1 * 0.5 / (0.5 + 1e-8);
+        assert!((p[0] - p1).abs() < 1e-15);
+        assert!((target[0] - 0.01 * p1).abs() < 1e-15);
+        adam.step(&mut p, &[-1.0], None);
+        // Step 2: m = 0.9*0.05 - 0.1 = -0.055, v = 0.999*0.00025 + 0.001 = 0.00124975.
+        let (m, v) = (-0.055, 0.00124975);
+        let mhat = m / (1.0 - 0.81);
+        let vhat: f64 = v / (1.0 - 0.999f64.powi(2));
+        let p2 = p1 - 0.1 * mhat / (vhat.sqrt() + 1e-8);
+        assert!((p[0] - p2).abs() < 1e-14, "{} vs {}", p[0], p2);
+        assert_eq!(adam.steps(), 2);
+    }
+
+    #[test]
+    fn soft_update_moves_target_by_tau() {
+        let mut adam = Adam::<f64>::new(
+            AdamConfig {
+                lr: 0.0,
+                ..Default::default()
+            },
+            3,
+        );
+        let mut p = [1.0, -2.0, 4.0];
+        let mut t = [0.0, 0.0, 2.0];
+        adam.step(&mut p, &[0.0; 3], Some((&mut t, 0.25)));
+        assert_eq!(t, [0.25, -0.5, 2.5]);
+        assert_eq!(p, [1.0, -2.0, 4.0]);
+    }
+}

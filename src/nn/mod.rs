@@ -1,0 +1,15 @@
+//! Dense networks with batched forward and backward passes on preallocated buffers.
+//!
+//! Layout: a batch is a column-major `features x batch` matrix (one sample per column), a
+//! weight matrix is column-major `outputs x inputs`, and every parameter of a network lives in
+//! one contiguous vector, so that Adam and the soft target update run as one fused pass.
+
+mod adam;
+mod dense;
+mod mlp;
+mod real;
+
+pub use adam::{Adam, AdamConfig};
+pub use dense::{Activation, Dense};
+pub use mlp::{Mlp, MlpBuffers};
+pub use real::Real;

@@ -1,0 +1,89 @@
+//! Per-episode tables as Parquet (polars), written through a temporary file and a rename.
+
+use std::fs::File;
+use std::path::Path;
+
+use anyhow::Context;
+use polars::prelude::*;
+
+use crate::train::{EpisodeRecord, EvalEpisode};
+
+fn write(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
+    let tmp = path.with_extension("parquet.tmp");
+    {
+        let file =
+            File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        ParquetWriter::new(file)
+            .with_compression(ParquetCompression::Zstd(None))
+            .finish(&mut df)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        File::open(&tmp)?.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} into place", tmp.display()))
+}
+
+fn column<T>(name: &str, values: Vec<T>) -> Column
+where
+    Series: NamedFrom<Vec<T>, [T]>,
+{
+    Series::new(name.into(), values).into()
+}
+
+/// Writes the training curve: one row per episode, the SPEC §3 columns.
+pub fn write_episodes(path: &Path, episodes: &[EpisodeRecord]) -> anyhow::Result<()> {
+    let f = |g: fn(&EpisodeRecord) -> f64| episodes.iter().map(g).collect::<Vec<f64>>();
+    let o =
+        |g: fn(&EpisodeRecord) -> Option<f64>| episodes.iter().map(g).collect::<Vec<Option<f64>>>();
+    let u =
+        |g: fn(&EpisodeRecord) -> usize| episodes.iter().map(|e| g(e) as u64).collect::<Vec<u64>>();
+    let df = DataFrame::new_infer_height(vec![
+        column("episode", u(|e| e.episode)),
+        column("return", f(|e| e.return_)),
+        column("return_final", f(|e| e.return_final)),
+        column("s_pos", f(|e| e.s_pos)),
+        column("s_v", f(|e| e.s_v)),
+        column("s_a", f(|e| e.s_a)),
+        column("kappa", f(|e| e.kappa)),
+        column("final_distance", f(|e| e.final_distance)),
+        column("critic_loss", f(|e| e.critic_loss)),
+        column("actor_q", f(|e| e.actor_q)),
+        column("mean_abs_td", f(|e| e.sampler.mean_abs_td)),
+        column("alpha", o(|e| e.sampler.alpha)),
+        column("beta", o(|e| e.sampler.beta)),
+        column("offset_b", o(|e| e.sampler.offset_b)),
+        column("priority_share", o(|e| e.sampler.priority_share)),
+        column("priority_spread", o(|e| e.sampler.priority_spread)),
+        column("priority_entropy", o(|e| e.sampler.priority_entropy)),
+        column("updates", u(|e| e.updates)),
+        column("env_steps", u(|e| e.env_steps)),
+    ])?;
+    write(path, df)
+}
+
+/// Writes evaluation episodes: one row per (p, episode) with the Tables 3/4 metrics.
+pub fn write_eval(path: &Path, episodes: &[EvalEpisode]) -> anyhow::Result<()> {
+    let f = |g: fn(&EvalEpisode) -> f64| episodes.iter().map(g).collect::<Vec<f64>>();
+    let df = DataFrame::new_infer_height(vec![
+        column("p", f(|e| e.p)),
+        column(
+            "episode",
+            episodes
+                .iter()
+                .map(|e| e.episode as u64)
+                .collect::<Vec<u64>>(),
+        ),
+        column("return", f(|e| e.return_)),
+        column("settling_time_y", f(|e| e.settling_time_y)),
+        column("settling_time_z", f(|e| e.settling_time_z)),
+        column("overshoot_y", f(|e| e.overshoot_y)),
+        column("overshoot_z", f(|e| e.overshoot_z)),
+        column("steady_state_error_y", f(|e| e.steady_state_error_y)),
+        column("steady_state_error_z", f(|e| e.steady_state_error_z)),
+        column("mean_abs_y", f(|e| e.mean_abs_y)),
+        column("mean_abs_z", f(|e| e.mean_abs_z)),
+        column("msd_y", f(|e| e.msd_y)),
+        column("msd_z", f(|e| e.msd_z)),
+    ])?;
+    write(path, df)
+}

@@ -1,0 +1,160 @@
+//! One FIFO transition storage and the three samplers of the paper layered on it:
+//! uniform (DDPG), prioritized (PER-DDPG) and adaptive (AERDPG).
+
+mod adaptive;
+mod config;
+mod prioritized;
+mod storage;
+mod sum_tree;
+mod uniform;
+
+pub use adaptive::Adaptive;
+pub use config::{AlphaSchedule, ReplayConfig, ScheduleShape};
+pub use prioritized::Prioritized;
+pub use storage::ReplayBuffer;
+pub use sum_tree::SumTree;
+pub use uniform::Uniform;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// The three algorithms of the paper: one learner, three ways to sample its replay.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// DDPG: uniform replay.
+    Ddpg,
+    /// PER-DDPG: proportional prioritized replay (Schaul et al. 2016).
+    PerDdpg,
+    /// AERDPG: the paper's adaptive replay.
+    Aerdpg,
+}
+
+impl Algorithm {
+    /// Every algorithm, in the paper's column order.
+    pub const ALL: [Algorithm; 3] = [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg];
+
+    /// The spec spelling (`ddpg`, `per-ddpg`, `aerdpg`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Ddpg => "ddpg",
+            Algorithm::PerDdpg => "per-ddpg",
+            Algorithm::Aerdpg => "aerdpg",
+        }
+    }
+
+    /// The paper's spelling (`DDPG`, `PER DDPG`, `AERDPG`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Algorithm::Ddpg => "DDPG",
+            Algorithm::PerDdpg => "PER DDPG",
+            Algorithm::Aerdpg => "AERDPG",
+        }
+    }
+
+    /// The sampler of this algorithm for a run of `episodes` episodes.
+    pub fn sampler(self, cfg: &ReplayConfig, episodes: usize) -> Box<dyn Sampler + Send> {
+        match self {
+            Algorithm::Ddpg => Box::new(Uniform::new()),
+            Algorithm::PerDdpg => Box::new(Prioritized::new(cfg, episodes)),
+            Algorithm::Aerdpg => Box::new(Adaptive::new(cfg, episodes)),
+        }
+    }
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The sampler's state at the end of an episode, for the training record.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SamplerState {
+    /// Priority exponent in force (None for uniform).
+    pub alpha: Option<f64>,
+    /// Importance-sampling exponent (None where no weights are used).
+    pub beta: Option<f64>,
+    /// AERDPG's offset b.
+    pub offset_b: Option<f64>,
+    /// Probability mu that a draw goes by priority (AERDPG), at the current buffer size.
+    pub priority_share: Option<f64>,
+    /// Mean |delta| of the sampled batches since the episode began (NaN before learning).
+    pub mean_abs_td: f64,
+    /// max P(i) / min P(i) over the filled slots (None for uniform).
+    pub priority_spread: Option<f64>,
+    /// Entropy of P divided by ln L: 1 is uniform (None for uniform).
+    pub priority_entropy: Option<f64>,
+}
+
+/// How a batch of slots is drawn from the filled part of the storage.
+pub trait Sampler {
+    /// A transition was written into `slot`; the storage now holds `len`.
+    fn on_insert(&mut self, slot: usize, len: usize);
+    /// Draws `indices.len()` slots out of `0..len`. Returns true if it wrote importance
+    /// weights into `weights` (false: every weight is one).
+    fn sample(
+        &mut self,
+        len: usize,
+        rng: &mut dyn Rng,
+        indices: &mut [usize],
+        weights: &mut [f32],
+    ) -> bool;
+    /// The learner's new TD errors for the slots just sampled.
+    fn update(&mut self, indices: &[usize], td_errors: &[f32]);
+    /// Called before 0-based training episode `episode`.
+    fn begin_episode(&mut self, episode: usize);
+    /// The state to record for the episode that just ended.
+    fn state(&self, len: usize) -> SamplerState;
+}
+
+/// Running mean of |delta| over the batches of one episode.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct TdMeter {
+    sum: f64,
+    count: usize,
+}
+
+impl TdMeter {
+    pub(crate) fn add(&mut self, td: &[f32]) {
+        self.sum += td.iter().map(|d| d.abs() as f64).sum::<f64>();
+        self.count += td.len();
+    }
+
+    pub(crate) fn mean(&self) -> f64 {
+        if self.count == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.count as f64
+        }
+    }
+
+    pub(crate) fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// Spread (max/min) and normalised entropy of the distribution proportional to `values`,
+/// mixed with a uniform share: `P(i) = share * v_i / sum v + (1 - share) / L`.
+pub(crate) fn spread_and_entropy(
+    values: impl Iterator<Item = f64> + Clone,
+    share: f64,
+) -> (f64, f64) {
+    let (total, n) = values
+        .clone()
+        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n < 2 || total <= 0.0 {
+        return (1.0, 1.0);
+    }
+    let uniform = (1.0 - share) / n as f64;
+    let (mut lo, mut hi, mut h) = (f64::INFINITY, 0.0f64, 0.0);
+    for v in values {
+        let p = share * v / total + uniform;
+        lo = lo.min(p);
+        hi = hi.max(p);
+        if p > 0.0 {
+            h -= p * p.ln();
+        }
+    }
+    (hi / lo, h / (n as f64).ln())
+}

@@ -1,0 +1,11 @@
+//! Training (the paper's Algorithm 1) and evaluation episodes.
+
+mod eval;
+mod record;
+mod training;
+
+pub use eval::{evaluate, ControllerReport, EvalEpisode, EvalOptions};
+pub use record::{
+    EpisodeRecord, Level, MemoryRecorder, Recorder, StepRecord, Tee, TrajectorySource,
+};
+pub use training::{train, TrainError, Trained};

@@ -1,0 +1,168 @@
+//! Finite-difference checks (f64) of every gradient the DDPG update computes.
+
+use auvtrack::agent::{AgentConfig, Batch, Ddpg};
+use auvtrack::nn::AdamConfig;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const H: f64 = 1e-6;
+
+fn small_config(state: Vec<usize>, action: Vec<usize>, joint: Vec<usize>) -> AgentConfig {
+    let frozen = AdamConfig {
+        lr: 0.0,
+        ..AdamConfig::default()
+    };
+    AgentConfig {
+        actor_hidden: vec![6, 5],
+        critic_state_hidden: state,
+        critic_action_hidden: action,
+        critic_joint_hidden: joint,
+        actor_optimizer: frozen,
+        critic_optimizer: frozen,
+        batch_size: 5,
+        // Larger output layers than the SPEC's 3e-3 so that every gradient is well above rounding.
+        output_init_limit: 0.5,
+        ..AgentConfig::default()
+    }
+}
+
+fn random_batch(n: usize, rng: &mut ChaCha8Rng) -> Batch<f64> {
+    let mut b = Batch::zeros(n);
+    for v in b
+        .states
+        .iter_mut()
+        .chain(b.next_states.iter_mut())
+        .chain(b.actions.iter_mut())
+    {
+        *v = rng.random_range(-1.0..1.0);
+    }
+    for v in b.rewards.iter_mut() {
+        *v = rng.random_range(-1.0..0.0);
+    }
+    b
+}
+
+/// Critic loss mean w (y - Q(s, a))^2 with y from the (fixed) target networks.
+fn critic_loss(agent: &Ddpg<f64>, target: &Ddpg<f64>, b: &Batch<f64>, w: &[f64]) -> f64 {
+    let (critic, p) = agent.critic();
+    let (_, tp) = target.critic();
+    let actor_t = target.actor();
+    let n = b.len();
+    let mut ab = actor_t.net.buffers::<f64>(n);
+    actor_t
+        .net
+        .forward(&actor_t.params, &[&b.next_states], &mut ab);
+    let mut cb = critic.buffers::<f64>(n);
+    critic.forward(tp, &b.next_states, ab.output(), &mut cb);
+    let y: Vec<f64> = (0..n)
+        .map(|i| b.rewards[i] + agent.config().gamma * cb.q()[i])
+        .collect();
+    critic.forward(p, &b.states, &b.actions, &mut cb);
+    (0..n)
+        .map(|i| w[i] * (y[i] - cb.q()[i]).powi(2))
+        .sum::<f64>()
+        / n as f64
+}
+
+/// Actor objective -mean Q(s, mu(s)).
+fn actor_loss(agent: &Ddpg<f64>, b: &Batch<f64>) -> f64 {
+    let (critic, p) = agent.critic();
+    let actor = agent.actor();
+    let n = b.len();
+    let mut ab = actor.net.buffers::<f64>(n);
+    actor.net.forward(&actor.params, &[&b.states], &mut ab);
+    let mut cb = critic.buffers::<f64>(n);
+    critic.forward(p, &b.states, ab.output(), &mut cb);
+    -cb.q().iter().sum::<f64>() / n as f64
+}
+
+fn assert_close(what: &str, i: usize, analytic: f64, numeric: f64) {
+    let tol = 1e-6 * (1.0 + analytic.abs().max(numeric.abs()));
+    assert!(
+        (analytic - numeric).abs() <= tol,
+        "{what}[{i}]: analytic {analytic:e} vs finite difference {numeric:e}"
+    );
+}
+
+fn check_update_gradients(cfg: AgentConfig, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut agent = Ddpg::<f64>::new(cfg.clone(), &mut rng);
+    let batch = random_batch(cfg.batch_size, &mut rng);
+    let weights: Vec<f64> = (0..cfg.batch_size)
+        .map(|_| rng.random_range(0.2..1.0))
+        .collect();
+    let reference = agent.clone();
+    // lr = 0: the update leaves the parameters (and, with targets equal to them, the targets) as they were.
+    agent.update(&batch, Some(&weights));
+    let (actor_grads, critic_grads) = {
+        let (a, c) = agent.gradients();
+        (a.to_vec(), c.to_vec())
+    };
+    let mut probe = reference.clone();
+    for (i, &g) in critic_grads.iter().enumerate() {
+        let orig = probe.params_mut().1[i];
+        probe.params_mut().1[i] = orig + H;
+        let up = critic_loss(&probe, &reference, &batch, &weights);
+        probe.params_mut().1[i] = orig - H;
+        let down = critic_loss(&probe, &reference, &batch, &weights);
+        probe.params_mut().1[i] = orig;
+        assert_close("critic", i, g, (up - down) / (2.0 * H));
+    }
+    for (i, &g) in actor_grads.iter().enumerate() {
+        let orig = probe.params_mut().0[i];
+        probe.params_mut().0[i] = orig + H;
+        let up = actor_loss(&probe, &batch);
+        probe.params_mut().0[i] = orig - H;
+        let down = actor_loss(&probe, &batch);
+        probe.params_mut().0[i] = orig;
+        assert_close("actor", i, g, (up - down) / (2.0 * H));
+    }
+    assert!(
+        critic_grads.iter().any(|g| g.abs() > 1e-4) && actor_grads.iter().any(|g| g.abs() > 1e-4)
+    );
+}
+
+#[test]
+fn paper_shaped_critic_gradients_match_finite_differences() {
+    check_update_gradients(small_config(vec![4], vec![3], vec![6]), 1);
+}
+
+#[test]
+fn deeper_branches_gradients_match_finite_differences() {
+    check_update_gradients(small_config(vec![4, 3], vec![3, 2], vec![5, 4]), 2);
+}
+
+#[test]
+fn cleanrl_shaped_critic_gradients_match_finite_differences() {
+    // concat(s, a) -> joint layers -> 1: both branches empty.
+    check_update_gradients(small_config(vec![], vec![], vec![6, 5]), 3);
+}
+
+#[test]
+fn dq_da_matches_finite_differences() {
+    for (state, action) in [(vec![4], vec![3]), (vec![], vec![]), (vec![4], vec![])] {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let cfg = small_config(state, action, vec![5]);
+        let agent = Ddpg::<f64>::new(cfg, &mut rng);
+        let (critic, p) = agent.critic();
+        let n = 4;
+        let b = random_batch(n, &mut rng);
+        let mut cb = critic.buffers::<f64>(n);
+        let q_sum = |a: &[f64], cb: &mut auvtrack::agent::CriticBuffers<f64>| {
+            critic.forward(p, &b.states, a, cb);
+            cb.q().iter().sum::<f64>()
+        };
+        q_sum(&b.actions, &mut cb);
+        cb.q_grad_mut().iter_mut().for_each(|g| *g = 1.0);
+        let mut da = vec![0.0; 2 * n];
+        critic.backward_action(p, &b.states, &b.actions, &mut cb, &mut da);
+        for i in 0..2 * n {
+            let mut a = b.actions.clone();
+            a[i] += H;
+            let up = q_sum(&a, &mut cb);
+            a[i] -= 2.0 * H;
+            let down = q_sum(&a, &mut cb);
+            assert_close("dQ/da", i, da[i], (up - down) / (2.0 * H));
+        }
+    }
+}
