@@ -25,7 +25,8 @@ pub struct Selection {
     /// Results root; runs go to RESULTS/<experiment>/<run-id>/.
     #[arg(long, default_value = "results")]
     results: PathBuf,
-    /// Only runs whose config has KEY=VALUE, e.g. --only algorithm=aerdpg --only env.p=0.25.
+    /// Only runs whose config has KEY=VALUE, e.g. --only algorithm=aerdpg --only env.p=0.25
+    /// (repeat a key for alternatives: --only seed=0 --only seed=1).
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
     /// Only shard I of N (0-based), balanced by estimated cost, e.g. --shard 0/4.
@@ -129,21 +130,27 @@ fn same(a: &Value, b: &Value) -> bool {
 pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, PathBuf)> {
     let spec = Spec::load(&sel.spec).map_err(|e| UsageError(e.to_string()))?;
     let mut runs = expand(&spec).map_err(|e| UsageError(e.to_string()))?;
+    // Filters on the same key are alternatives; filters on different keys must all hold.
+    let mut filters: Vec<(String, Vec<Value>)> = Vec::new();
     for filter in &sel.only {
-        let (key, value) = filter.split_once('=').ok_or_else(|| {
-            UsageError(format!(
-                "--only {filter}: expected KEY=VALUE, e.g. algorithm=aerdpg"
-            ))
-        })?;
-        let key = key.trim();
-        let want = parse_value(value.trim());
-        if let Some(run) = runs.first() {
-            if value_at(&run.config.to_value(), key).is_none() {
-                return Err(UsageError(format!("--only {filter}: unknown key `{key}`")).into());
-            }
+        let (key, value) = filter
+            .split_once('=')
+            .ok_or_else(|| UsageError(format!("--only {filter}: expected KEY=VALUE, e.g. algorithm=aerdpg")))?;
+        let (key, want) = (key.trim().to_string(), parse_value(value.trim()));
+        if value_at(&crate::config::Config::default().to_value(), &key).is_none() {
+            return Err(UsageError(format!("--only {filter}: unknown key `{key}`")).into());
         }
-        runs.retain(|r| value_at(&r.config.to_value(), key).is_some_and(|v| same(&v, &want)));
+        match filters.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, alternatives)) => alternatives.push(want),
+            None => filters.push((key, vec![want])),
+        }
     }
+    runs.retain(|r| {
+        let v = r.config.to_value();
+        filters.iter().all(|(key, alternatives)| {
+            value_at(&v, key).is_some_and(|have| alternatives.iter().any(|want| same(&have, want)))
+        })
+    });
     if let Some(s) = &sel.shard {
         let (i, n) = parse_shard(s)?;
         runs = shard(runs, i, n);

@@ -1,0 +1,161 @@
+//! Spec parsing, validation with locations, expansion and run identity.
+
+use std::path::{Path, PathBuf};
+
+use auvtrack::experiment::plan::run_id;
+use auvtrack::experiment::{expand, Spec, SpecError};
+use auvtrack::replay::Algorithm;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn err(text: &str) -> SpecError {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "bad.toml", text);
+    match Spec::load(&p).and_then(|s| expand(&s).map(|_| s)) {
+        Ok(_) => panic!("spec should be rejected:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+fn repo_spec(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(name)
+}
+
+#[test]
+fn table2_and_smoke_expand_to_the_paper_grid() {
+    let spec = Spec::load(&repo_spec("table2.toml")).unwrap();
+    let runs = expand(&spec).unwrap();
+    assert_eq!(runs.len(), 3 * 3 * 10);
+    for algo in Algorithm::ALL {
+        for p in [0.0, 0.25, 0.5] {
+            let cell: Vec<_> = runs.iter().filter(|r| r.config.algorithm == algo && r.config.env.p == p).collect();
+            assert_eq!(cell.len(), 10);
+            let mut seeds: Vec<u64> = cell.iter().map(|r| r.config.seed).collect();
+            seeds.sort();
+            assert_eq!(seeds, (0..10).collect::<Vec<_>>());
+        }
+    }
+    assert!(runs.iter().all(|r| r.config.train.episodes == 2000 && r.config.env.steps_per_episode == 200));
+    let smoke = expand(&Spec::load(&repo_spec("smoke.toml")).unwrap()).unwrap();
+    assert_eq!(smoke.len(), 9);
+    assert_eq!(Spec::load(&repo_spec("smoke.toml")).unwrap().name, "smoke");
+}
+
+#[test]
+fn grid_variants_and_extends_multiply() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "base.toml",
+        r#"
+[experiment]
+name = "base"
+seeds = [3, 5]
+[grid]
+algorithm = ["ddpg", "aerdpg"]
+"env.p" = [0.0, 0.5]
+[train]
+episodes = 7
+"#,
+    );
+    let child = write(
+        dir.path(),
+        "child.toml",
+        r#"
+extends = "base.toml"
+[experiment]
+name = "child"
+[grid]
+"env.p" = [0.25]
+"replay.offset_b" = [0.0, 1e-6, 1e-5]
+[[variant]]
+name = "short"
+"train.episodes" = 3
+[[variant]]
+name = "ramp"
+replay.alpha = { shape = "step", end_episode = 2 }
+"#,
+    );
+    let spec = Spec::load(&child).unwrap();
+    assert_eq!(spec.name, "child");
+    let runs = expand(&spec).unwrap();
+    // 2 variants x (2 algorithms x 1 p x 3 b) x 2 seeds.
+    assert_eq!(runs.len(), 2 * 2 * 3 * 2);
+    assert!(runs.iter().all(|r| r.config.env.p == 0.25));
+    let short: Vec<_> = runs.iter().filter(|r| r.variant.as_deref() == Some("short")).collect();
+    assert_eq!(short.len(), 12);
+    assert!(short.iter().all(|r| r.config.train.episodes == 3));
+    let ramp: Vec<_> = runs.iter().filter(|r| r.variant.as_deref() == Some("ramp")).collect();
+    assert!(ramp.iter().all(|r| r.config.train.episodes == 7 && r.config.replay.alpha.end_episode == 2));
+    let bs: std::collections::BTreeSet<String> = runs.iter().map(|r| r.config.replay.offset_b.to_string()).collect();
+    assert_eq!(bs.len(), 3);
+    let seeds: std::collections::BTreeSet<u64> = runs.iter().map(|r| r.config.seed).collect();
+    assert_eq!(seeds, [3, 5].into_iter().collect());
+}
+
+#[test]
+fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = write(dir.path(), "a.toml", "[experiment]\nname = \"a\"\n[env]\np = 0.25\n");
+    // Same resolved config spelled differently (dotted key, int vs float, default restated).
+    let b = write(dir.path(), "b.toml", "[experiment]\nname = \"b\"\n[grid]\n\"env.p\" = [0.25]\n[agent]\nbatch_size = 64\n");
+    let c = write(dir.path(), "c.toml", "[experiment]\nname = \"c\"\n[env]\np = 0.5\n");
+    let ra = expand(&Spec::load(&a).unwrap()).unwrap();
+    let rb = expand(&Spec::load(&b).unwrap()).unwrap();
+    let rc = expand(&Spec::load(&c).unwrap()).unwrap();
+    assert_eq!(ra[0].id, rb[0].id);
+    assert_ne!(ra[0].id, rc[0].id);
+    assert_eq!(ra[0].id, run_id(&ra[0].config));
+    assert_eq!(ra[0].id.len(), 12);
+    let mut other_seed = ra[0].config.clone();
+    other_seed.seed = 1;
+    assert_ne!(run_id(&other_seed), ra[0].id);
+}
+
+fn assert_error(e: &SpecError, line: usize, key: &str, allowed: &str) {
+    let text = e.to_string();
+    assert!(text.contains("bad.toml"), "{text}");
+    assert_eq!(e.position.map(|p| p.0), Some(line), "{text}");
+    assert_eq!(e.key, key, "{text}");
+    assert!(text.contains(allowed), "{text} should say {allowed}");
+}
+
+#[test]
+fn every_validation_error_names_file_line_column_key_and_what_is_allowed() {
+    let head = "[experiment]\nname = \"x\"\n";
+    assert_error(&err(&format!("{head}[env]\nsigma = 1\n")), 4, "env.sigma", "sigma_obs");
+    assert_error(&err(&format!("{head}[env]\ninclude_heave_uw = 3\n")), 4, "env.include_heave_uw", "boolean");
+    assert_error(&err(&format!("{head}[grid]\n\"env.p\" = [0.0, 1.5]\n")), 4, "env.p", "[0, 1]");
+    assert_error(&err(&format!("{head}[env]\np = -0.1\n")), 4, "env.p", "[0, 1]");
+    assert_error(&err(&format!("{head}[train]\nepisodes = -5\n")), 4, "train.episodes", "invalid value");
+    assert_error(&err(&format!("{head}[grid]\nalgorithm = []\n")), 4, "algorithm", "at least one value");
+    assert_error(&err(&format!("{head}[grid]\nalgorithm = [\"ddpg\", \"sac\"]\n")), 4, "algorithm", "per-ddpg");
+    assert_error(&err("[experiment]\nname = \"x\"\nseeds = -2\n"), 3, "experiment.seeds", "positive");
+    assert_error(&err("[experiment]\nname = \"x\"\nseeds = 0\n"), 3, "experiment.seeds", "positive");
+    assert_error(&err(&format!("{head}[trian]\nepisodes = 5\n")), 3, "trian", "allowed: extends");
+    assert_error(&err(&format!("{head}[[variant]]\nname = \"v\"\n\"agent.batch_size\" = \"big\"\n")), 5, "agent.batch_size", "expected an integer");
+    // Column: the value 1.5 sits at column 17 of `"env.p" = [0.0, 1.5]`.
+    assert_eq!(err(&format!("{head}[grid]\n\"env.p\" = [0.0, 1.5]\n")).position, Some((4, 17)));
+    // A TOML syntax error has a position too.
+    let e = err(&format!("{head}[env\n"));
+    assert!(e.position.is_some(), "{e}");
+}
+
+#[test]
+fn a_rejected_spec_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write(dir.path(), "bad.toml", "[experiment]\nname = \"bad\"\n[env]\np = 2\n");
+    let results = dir.path().join("results");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_auvtrack"))
+        .args(["run", spec.to_str().unwrap(), "--results", results.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("bad.toml:4:1") && stderr.contains("env.p"), "{stderr}");
+    assert!(!results.exists());
+}
