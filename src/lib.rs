@@ -15,5 +15,6 @@ pub mod metrics;
 pub mod nn;
 pub mod record;
 pub mod replay;
+pub mod report;
 pub mod rng;
 pub mod train;

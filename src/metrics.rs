@@ -124,7 +124,8 @@ mod tests {
         assert!((settling_time(&x, 0.1, 0.02) - 0.5).abs() < 1e-12);
         x.push(0.9);
         assert!(settling_time(&x, 0.1, 0.02).is_nan());
-        assert_eq!(settling_time(&[0.01, 0.0], 0.1, 0.02), 0.0);
+        // x_0 itself lies outside its own band, so a series settles at k >= 1.
+        assert_eq!(settling_time(&[0.01, 0.0], 0.1, 0.02), 0.1);
     }
 
     #[test]

@@ -22,7 +22,9 @@ fn err(text: &str) -> SpecError {
 }
 
 fn repo_spec(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("experiments")
+        .join(name)
 }
 
 #[test]
@@ -32,14 +34,19 @@ fn table2_and_smoke_expand_to_the_paper_grid() {
     assert_eq!(runs.len(), 3 * 3 * 10);
     for algo in Algorithm::ALL {
         for p in [0.0, 0.25, 0.5] {
-            let cell: Vec<_> = runs.iter().filter(|r| r.config.algorithm == algo && r.config.env.p == p).collect();
+            let cell: Vec<_> = runs
+                .iter()
+                .filter(|r| r.config.algorithm == algo && r.config.env.p == p)
+                .collect();
             assert_eq!(cell.len(), 10);
             let mut seeds: Vec<u64> = cell.iter().map(|r| r.config.seed).collect();
             seeds.sort();
             assert_eq!(seeds, (0..10).collect::<Vec<_>>());
         }
     }
-    assert!(runs.iter().all(|r| r.config.train.episodes == 2000 && r.config.env.steps_per_episode == 200));
+    assert!(runs
+        .iter()
+        .all(|r| r.config.train.episodes == 2000 && r.config.env.steps_per_episode == 200));
     let smoke = expand(&Spec::load(&repo_spec("smoke.toml")).unwrap()).unwrap();
     assert_eq!(smoke.len(), 9);
     assert_eq!(Spec::load(&repo_spec("smoke.toml")).unwrap().name, "smoke");
@@ -86,12 +93,23 @@ replay.alpha = { shape = "step", end_episode = 2 }
     // 2 variants x (2 algorithms x 1 p x 3 b) x 2 seeds.
     assert_eq!(runs.len(), 2 * 2 * 3 * 2);
     assert!(runs.iter().all(|r| r.config.env.p == 0.25));
-    let short: Vec<_> = runs.iter().filter(|r| r.variant.as_deref() == Some("short")).collect();
+    let short: Vec<_> = runs
+        .iter()
+        .filter(|r| r.variant.as_deref() == Some("short"))
+        .collect();
     assert_eq!(short.len(), 12);
     assert!(short.iter().all(|r| r.config.train.episodes == 3));
-    let ramp: Vec<_> = runs.iter().filter(|r| r.variant.as_deref() == Some("ramp")).collect();
-    assert!(ramp.iter().all(|r| r.config.train.episodes == 7 && r.config.replay.alpha.end_episode == 2));
-    let bs: std::collections::BTreeSet<String> = runs.iter().map(|r| r.config.replay.offset_b.to_string()).collect();
+    let ramp: Vec<_> = runs
+        .iter()
+        .filter(|r| r.variant.as_deref() == Some("ramp"))
+        .collect();
+    assert!(ramp
+        .iter()
+        .all(|r| r.config.train.episodes == 7 && r.config.replay.alpha.end_episode == 2));
+    let bs: std::collections::BTreeSet<String> = runs
+        .iter()
+        .map(|r| r.config.replay.offset_b.to_string())
+        .collect();
     assert_eq!(bs.len(), 3);
     let seeds: std::collections::BTreeSet<u64> = runs.iter().map(|r| r.config.seed).collect();
     assert_eq!(seeds, [3, 5].into_iter().collect());
@@ -100,10 +118,22 @@ replay.alpha = { shape = "step", end_episode = 2 }
 #[test]
 fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let dir = tempfile::tempdir().unwrap();
-    let a = write(dir.path(), "a.toml", "[experiment]\nname = \"a\"\n[env]\np = 0.25\n");
+    let a = write(
+        dir.path(),
+        "a.toml",
+        "[experiment]\nname = \"a\"\n[env]\np = 0.25\n",
+    );
     // Same resolved config spelled differently (dotted key, int vs float, default restated).
-    let b = write(dir.path(), "b.toml", "[experiment]\nname = \"b\"\n[grid]\n\"env.p\" = [0.25]\n[agent]\nbatch_size = 64\n");
-    let c = write(dir.path(), "c.toml", "[experiment]\nname = \"c\"\n[env]\np = 0.5\n");
+    let b = write(
+        dir.path(),
+        "b.toml",
+        "[experiment]\nname = \"b\"\n[grid]\n\"env.p\" = [0.25]\n[agent]\nbatch_size = 64\n",
+    );
+    let c = write(
+        dir.path(),
+        "c.toml",
+        "[experiment]\nname = \"c\"\n[env]\np = 0.5\n",
+    );
     let ra = expand(&Spec::load(&a).unwrap()).unwrap();
     let rb = expand(&Spec::load(&b).unwrap()).unwrap();
     let rc = expand(&Spec::load(&c).unwrap()).unwrap();
@@ -127,19 +157,79 @@ fn assert_error(e: &SpecError, line: usize, key: &str, allowed: &str) {
 #[test]
 fn every_validation_error_names_file_line_column_key_and_what_is_allowed() {
     let head = "[experiment]\nname = \"x\"\n";
-    assert_error(&err(&format!("{head}[env]\nsigma = 1\n")), 4, "env.sigma", "sigma_obs");
-    assert_error(&err(&format!("{head}[env]\ninclude_heave_uw = 3\n")), 4, "env.include_heave_uw", "boolean");
-    assert_error(&err(&format!("{head}[grid]\n\"env.p\" = [0.0, 1.5]\n")), 4, "env.p", "[0, 1]");
-    assert_error(&err(&format!("{head}[env]\np = -0.1\n")), 4, "env.p", "[0, 1]");
-    assert_error(&err(&format!("{head}[train]\nepisodes = -5\n")), 4, "train.episodes", "invalid value");
-    assert_error(&err(&format!("{head}[grid]\nalgorithm = []\n")), 4, "algorithm", "at least one value");
-    assert_error(&err(&format!("{head}[grid]\nalgorithm = [\"ddpg\", \"sac\"]\n")), 4, "algorithm", "per-ddpg");
-    assert_error(&err("[experiment]\nname = \"x\"\nseeds = -2\n"), 3, "experiment.seeds", "positive");
-    assert_error(&err("[experiment]\nname = \"x\"\nseeds = 0\n"), 3, "experiment.seeds", "positive");
-    assert_error(&err(&format!("{head}[trian]\nepisodes = 5\n")), 3, "trian", "allowed: extends");
-    assert_error(&err(&format!("{head}[[variant]]\nname = \"v\"\n\"agent.batch_size\" = \"big\"\n")), 5, "agent.batch_size", "expected an integer");
+    assert_error(
+        &err(&format!("{head}[env]\nsigma = 1\n")),
+        4,
+        "env.sigma",
+        "sigma_obs",
+    );
+    assert_error(
+        &err(&format!("{head}[env]\ninclude_heave_uw = 3\n")),
+        4,
+        "env.include_heave_uw",
+        "boolean",
+    );
+    assert_error(
+        &err(&format!("{head}[grid]\n\"env.p\" = [0.0, 1.5]\n")),
+        4,
+        "env.p",
+        "[0, 1]",
+    );
+    assert_error(
+        &err(&format!("{head}[env]\np = -0.1\n")),
+        4,
+        "env.p",
+        "[0, 1]",
+    );
+    assert_error(
+        &err(&format!("{head}[train]\nepisodes = -5\n")),
+        4,
+        "train.episodes",
+        "invalid value",
+    );
+    assert_error(
+        &err(&format!("{head}[grid]\nalgorithm = []\n")),
+        4,
+        "algorithm",
+        "at least one value",
+    );
+    assert_error(
+        &err(&format!("{head}[grid]\nalgorithm = [\"ddpg\", \"sac\"]\n")),
+        4,
+        "algorithm",
+        "per-ddpg",
+    );
+    assert_error(
+        &err("[experiment]\nname = \"x\"\nseeds = -2\n"),
+        3,
+        "experiment.seeds",
+        "positive",
+    );
+    assert_error(
+        &err("[experiment]\nname = \"x\"\nseeds = 0\n"),
+        3,
+        "experiment.seeds",
+        "positive",
+    );
+    assert_error(
+        &err(&format!("{head}[trian]\nepisodes = 5\n")),
+        3,
+        "trian",
+        "allowed: extends",
+    );
+    assert_error(
+        &err(&format!(
+            "{head}[[variant]]\nname = \"v\"\n\"agent.batch_size\" = \"big\"\n"
+        )),
+        5,
+        "agent.batch_size",
+        "expected an integer",
+    );
     // Column: the value 1.5 sits at column 17 of `"env.p" = [0.0, 1.5]`.
-    assert_eq!(err(&format!("{head}[grid]\n\"env.p\" = [0.0, 1.5]\n")).position, Some((4, 17)));
+    assert_eq!(
+        err(&format!("{head}[grid]\n\"env.p\" = [0.0, 1.5]\n")).position,
+        Some((4, 17))
+    );
     // A TOML syntax error has a position too.
     let e = err(&format!("{head}[env\n"));
     assert!(e.position.is_some(), "{e}");
@@ -148,14 +238,26 @@ fn every_validation_error_names_file_line_column_key_and_what_is_allowed() {
 #[test]
 fn a_rejected_spec_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let spec = write(dir.path(), "bad.toml", "[experiment]\nname = \"bad\"\n[env]\np = 2\n");
+    let spec = write(
+        dir.path(),
+        "bad.toml",
+        "[experiment]\nname = \"bad\"\n[env]\np = 2\n",
+    );
     let results = dir.path().join("results");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_auvtrack"))
-        .args(["run", spec.to_str().unwrap(), "--results", results.to_str().unwrap()])
+        .args([
+            "run",
+            spec.to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("bad.toml:4:1") && stderr.contains("env.p"), "{stderr}");
+    assert!(
+        stderr.contains("bad.toml:4:1") && stderr.contains("env.p"),
+        "{stderr}"
+    );
     assert!(!results.exists());
 }

@@ -32,7 +32,12 @@ p = [0.0, 0.5]
 "#;
 
 /// Files whose bytes depend only on the config (the MCAP also carries wall-clock times).
-const DETERMINISTIC: [&str; 4] = ["episodes.parquet", "eval.parquet", "actor.f32", "critic.f32"];
+const DETERMINISTIC: [&str; 4] = [
+    "episodes.parquet",
+    "eval.parquet",
+    "actor.f32",
+    "critic.f32",
+];
 
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_auvtrack")
@@ -40,7 +45,14 @@ fn bin() -> &'static str {
 
 fn sweep(spec: &Path, results: &Path, jobs: usize) {
     let status = Command::new(bin())
-        .args(["run", spec.to_str().unwrap(), "--results", results.to_str().unwrap(), "--jobs", &jobs.to_string()])
+        .args([
+            "run",
+            spec.to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+            "--jobs",
+            &jobs.to_string(),
+        ])
         .stderr(Stdio::null())
         .status()
         .unwrap();
@@ -48,7 +60,10 @@ fn sweep(spec: &Path, results: &Path, jobs: usize) {
 }
 
 fn run_dirs(results: &Path) -> Vec<PathBuf> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(results.join("tiny")).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(results.join("tiny"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     dirs.sort();
     dirs
 }
@@ -57,14 +72,27 @@ fn assert_same_results(a: &Path, b: &Path) {
     let (da, db) = (run_dirs(a), run_dirs(b));
     assert_eq!(da.len(), 12);
     assert_eq!(
-        da.iter().map(|d| d.file_name().unwrap().to_owned()).collect::<Vec<_>>(),
-        db.iter().map(|d| d.file_name().unwrap().to_owned()).collect::<Vec<_>>()
+        da.iter()
+            .map(|d| d.file_name().unwrap().to_owned())
+            .collect::<Vec<_>>(),
+        db.iter()
+            .map(|d| d.file_name().unwrap().to_owned())
+            .collect::<Vec<_>>()
     );
     for (x, y) in da.iter().zip(&db) {
         assert!(x.join("DONE").exists() && y.join("DONE").exists());
         for f in DETERMINISTIC {
-            let (bx, by) = (std::fs::read(x.join(f)).unwrap(), std::fs::read(y.join(f)).unwrap());
-            assert!(bx == by, "{} differs between {} and {}", f, x.display(), y.display());
+            let (bx, by) = (
+                std::fs::read(x.join(f)).unwrap(),
+                std::fs::read(y.join(f)).unwrap(),
+            );
+            assert!(
+                bx == by,
+                "{} differs between {} and {}",
+                f,
+                x.display(),
+                y.display()
+            );
         }
     }
 }
@@ -79,8 +107,20 @@ fn results_are_byte_identical_with_one_or_two_workers() {
     sweep(&spec, &two, 2);
     assert_same_results(&one, &two);
     // A second call finds everything done and runs nothing.
-    let out = Command::new(bin()).args(["run", spec.to_str().unwrap(), "--results", two.to_str().unwrap()]).output().unwrap();
-    assert!(String::from_utf8_lossy(&out.stderr).contains("0 run, 12 skipped"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(bin())
+        .args([
+            "run",
+            spec.to_str().unwrap(),
+            "--results",
+            two.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("0 run, 12 skipped"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
@@ -92,14 +132,24 @@ fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
     sweep(&spec, &clean, 2);
 
     let mut child = Command::new(bin())
-        .args(["run", spec.to_str().unwrap(), "--results", killed.to_str().unwrap(), "--jobs", "2"])
+        .args([
+            "run",
+            spec.to_str().unwrap(),
+            "--results",
+            killed.to_str().unwrap(),
+            "--jobs",
+            "2",
+        ])
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     // Wait until some runs are sealed, then kill at a pseudo-random moment after that.
     let t0 = Instant::now();
     let done = |d: &Path| -> usize {
-        std::fs::read_dir(d.join("tiny")).map_or(0, |it| it.filter(|e| e.as_ref().unwrap().path().join("DONE").exists()).count())
+        std::fs::read_dir(d.join("tiny")).map_or(0, |it| {
+            it.filter(|e| e.as_ref().unwrap().path().join("DONE").exists())
+                .count()
+        })
     };
     while done(&killed) < 2 && t0.elapsed() < Duration::from_secs(120) {
         std::thread::sleep(Duration::from_millis(5));
@@ -112,13 +162,33 @@ fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
     let sealed: Vec<(PathBuf, std::time::SystemTime)> = run_dirs(&killed)
         .into_iter()
         .filter(|d| d.join("DONE").exists())
-        .map(|d| (d.clone(), std::fs::metadata(d.join("DONE")).unwrap().modified().unwrap()))
+        .map(|d| {
+            (
+                d.clone(),
+                std::fs::metadata(d.join("DONE"))
+                    .unwrap()
+                    .modified()
+                    .unwrap(),
+            )
+        })
         .collect();
-    assert!(sealed.len() >= 2 && sealed.len() < 12, "the kill should land mid-sweep ({} sealed)", sealed.len());
+    assert!(
+        sealed.len() >= 2 && sealed.len() < 12,
+        "the kill should land mid-sweep ({} sealed)",
+        sealed.len()
+    );
 
     sweep(&spec, &killed, 2);
     for (d, mtime) in &sealed {
-        assert_eq!(std::fs::metadata(d.join("DONE")).unwrap().modified().unwrap(), *mtime, "{} was redone", d.display());
+        assert_eq!(
+            std::fs::metadata(d.join("DONE"))
+                .unwrap()
+                .modified()
+                .unwrap(),
+            *mtime,
+            "{} was redone",
+            d.display()
+        );
     }
     assert_same_results(&clean, &killed);
 }

@@ -133,9 +133,11 @@ pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, 
     // Filters on the same key are alternatives; filters on different keys must all hold.
     let mut filters: Vec<(String, Vec<Value>)> = Vec::new();
     for filter in &sel.only {
-        let (key, value) = filter
-            .split_once('=')
-            .ok_or_else(|| UsageError(format!("--only {filter}: expected KEY=VALUE, e.g. algorithm=aerdpg")))?;
+        let (key, value) = filter.split_once('=').ok_or_else(|| {
+            UsageError(format!(
+                "--only {filter}: expected KEY=VALUE, e.g. algorithm=aerdpg"
+            ))
+        })?;
         let (key, want) = (key.trim().to_string(), parse_value(value.trim()));
         if value_at(&crate::config::Config::default().to_value(), &key).is_none() {
             return Err(UsageError(format!("--only {filter}: unknown key `{key}`")).into());

@@ -3,6 +3,7 @@
 mod bench;
 mod eval;
 mod experiment;
+mod report;
 mod train;
 
 use std::process::ExitCode;
@@ -31,6 +32,8 @@ enum Command {
     Plan(experiment::PlanArgs),
     /// Run an experiment's runs in parallel, skipping those already done.
     Run(experiment::RunArgs),
+    /// Aggregate an experiment directory into Table 2 (md, csv, tex) and its figures.
+    Report(report::ReportArgs),
 }
 
 /// A usage error: a bad flag value or config key (exit code 2).
@@ -71,5 +74,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench(args) => bench::run(args),
         Command::Plan(args) => experiment::plan(args),
         Command::Run(args) => experiment::run(args),
+        Command::Report(args) => report::run(args),
     }
 }

@@ -1,0 +1,251 @@
+//! The Figure 6 analogue: mean smoothed return per algorithm with its band across seeds, one
+//! panel per p, the threshold drawn; PNG and SVG.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::runs::{curves, RunInfo};
+use super::stats::{bootstrap_ci, mean};
+use super::ReportConfig;
+use crate::experiment::RunState;
+use crate::replay::Algorithm;
+use crate::rng::RunRng;
+
+/// One line of a panel: label, colour, and per-episode (mean, lo, hi).
+pub struct Band {
+    /// Legend label.
+    pub label: String,
+    /// Line colour.
+    pub color: RGBColor,
+    /// Per-episode mean and interval.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// A panel: title and bands.
+pub struct Panel {
+    /// Panel title.
+    pub title: String,
+    /// Lines with bands.
+    pub bands: Vec<Band>,
+}
+
+/// Colour of each algorithm in every figure.
+pub fn color(a: Algorithm) -> RGBColor {
+    match a {
+        Algorithm::Ddpg => RGBColor(31, 119, 180),
+        Algorithm::PerDdpg => RGBColor(214, 39, 40),
+        Algorithm::Aerdpg => RGBColor(44, 160, 44),
+    }
+}
+
+/// Trailing mean over the last `w` values (fewer at the start).
+pub fn smooth(v: &[f64], w: usize) -> Vec<f64> {
+    (0..v.len())
+        .map(|e| mean(&v[(e + 1).saturating_sub(w.max(1))..=e]))
+        .collect()
+}
+
+/// Per-episode mean and bootstrap interval across the seeds' curves.
+pub fn band(curves: &[Vec<f64>], cfg: &ReportConfig, rng: &mut RunRng) -> Vec<(f64, f64, f64)> {
+    let len = curves.iter().map(Vec::len).min().unwrap_or(0);
+    let reps = cfg.bootstrap_reps.min(1000);
+    (0..len)
+        .map(|e| {
+            let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();
+            let (lo, hi) = bootstrap_ci(&at, mean, reps, cfg.confidence, rng);
+            (mean(&at), lo, hi)
+        })
+        .collect()
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    panels: &[Panel],
+    threshold: f64,
+    y_label: &str,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("{e:?}");
+    root.fill(&WHITE).map_err(err)?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (area, panel) in areas.iter().zip(panels) {
+        let len = panel
+            .bands
+            .iter()
+            .map(|b| b.points.len())
+            .max()
+            .unwrap_or(1)
+            .max(2) as f64;
+        let lows = panel
+            .bands
+            .iter()
+            .flat_map(|b| b.points.iter().map(|p| p.1))
+            .filter(|v| v.is_finite());
+        let highs = panel
+            .bands
+            .iter()
+            .flat_map(|b| b.points.iter().map(|p| p.2))
+            .filter(|v| v.is_finite());
+        let y_min = lows.fold(threshold - 10.0, f64::min).max(-300.0);
+        let y_max = highs
+            .fold(threshold + 10.0, f64::max)
+            .min(0.0)
+            .max(threshold + 10.0);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..len, y_min..y_max)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("episode")
+            .y_desc(y_label)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(err)?;
+        let clip = |v: f64| v.clamp(y_min, y_max);
+        for b in &panel.bands {
+            let upper = b
+                .points
+                .iter()
+                .enumerate()
+                .map(|(e, p)| (e as f64 + 1.0, clip(p.2)));
+            let lower = b
+                .points
+                .iter()
+                .enumerate()
+                .rev()
+                .map(|(e, p)| (e as f64 + 1.0, clip(p.1)));
+            let outline: Vec<(f64, f64)> = upper.chain(lower).filter(|p| p.1.is_finite()).collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, b.color.mix(0.18))))
+                .map_err(err)?;
+            let line = b
+                .points
+                .iter()
+                .enumerate()
+                .map(|(e, p)| (e as f64 + 1.0, clip(p.0)));
+            let color = b.color;
+            chart
+                .draw_series(LineSeries::new(line, color.stroke_width(2)))
+                .map_err(err)?
+                .label(b.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0.0, threshold), (len, threshold)],
+                6,
+                4,
+                BLACK.stroke_width(1),
+            ))
+            .map_err(err)?
+            .label(format!("{threshold}"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `stem.png` and `stem.svg` of the panels.
+pub fn save(
+    dir: &Path,
+    stem: &str,
+    panels: &[Panel],
+    threshold: f64,
+    y_label: &str,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let size = (520 * panels.len().max(1) as u32, 440);
+    draw(
+        BitMapBackend::new(&dir.join(format!("{stem}.png")), size).into_drawing_area(),
+        panels,
+        threshold,
+        y_label,
+    )?;
+    draw(
+        SVGBackend::new(&dir.join(format!("{stem}.svg")), size).into_drawing_area(),
+        panels,
+        threshold,
+        y_label,
+    )?;
+    Ok(())
+}
+
+/// `figures/learning_curves.{png,svg}` of the experiment's finished runs.
+pub fn learning_curves(
+    experiment_dir: &Path,
+    runs: &[RunInfo],
+    cfg: &ReportConfig,
+) -> anyhow::Result<()> {
+    let done: Vec<&RunInfo> = runs
+        .iter()
+        .filter(|r| r.state == RunState::Done && r.variant.is_none())
+        .collect();
+    if done.is_empty() {
+        return Ok(());
+    }
+    let all = curves(&done, "return")?;
+    let mut ps: Vec<f64> = done
+        .iter()
+        .filter_map(|r| r.config.as_ref().map(|c| c.env.p))
+        .collect();
+    ps.sort_by(f64::total_cmp);
+    ps.dedup();
+    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
+    let mut panels = Vec::new();
+    for p in ps {
+        let mut bands = Vec::new();
+        for algo in Algorithm::ALL {
+            let ids: Vec<&str> = done
+                .iter()
+                .filter(|r| {
+                    r.config
+                        .as_ref()
+                        .is_some_and(|c| c.env.p == p && c.algorithm == algo)
+                })
+                .map(|r| r.id.as_str())
+                .collect();
+            let seeds: Vec<Vec<f64>> = all
+                .iter()
+                .filter(|(id, _)| ids.contains(&id.as_str()))
+                .map(|(_, c)| smooth(c, cfg.window))
+                .collect();
+            if !seeds.is_empty() {
+                let label = format!("{} (n={})", algo.label(), seeds.len());
+                bands.push(Band {
+                    label,
+                    color: color(algo),
+                    points: band(&seeds, cfg, &mut rng),
+                });
+            }
+        }
+        panels.push(Panel {
+            title: format!("p = {p}"),
+            bands,
+        });
+    }
+    let label = format!("return, trailing {}-episode mean", cfg.window);
+    save(
+        &experiment_dir.join("figures"),
+        "learning_curves",
+        &panels,
+        cfg.threshold,
+        &label,
+    )
+}

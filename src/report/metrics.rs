@@ -1,0 +1,209 @@
+//! The per-run Table 2 metrics (SPEC §3), computed with polars over the runs' Parquet files,
+//! and a plain Rust reference of the same definitions.
+
+use polars::prelude::*;
+
+/// Table 2 metrics of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunMetrics {
+    /// Mean raw return over the late window.
+    pub average_reward: f64,
+    /// Population variance of the raw return over the late window.
+    pub reward_variance: f64,
+    /// First 1-based episode whose trailing mean of R_f reaches the threshold.
+    pub episodes_to_threshold: Option<usize>,
+    /// First 1-based episode whose raw return reaches the threshold.
+    pub episodes_to_threshold_raw: Option<usize>,
+}
+
+/// What the metrics are computed with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricSettings {
+    /// The return to reach (-40).
+    pub threshold: f64,
+    /// Episodes in the trailing mean (10; fewer at the start of a run).
+    pub window: usize,
+}
+
+impl Default for MetricSettings {
+    fn default() -> Self {
+        Self {
+            threshold: -40.0,
+            window: 10,
+        }
+    }
+}
+
+/// First episode of the late window of a run of `episodes`: episodes 1000..1999 of 2000,
+/// rescaled proportionally (the second half).
+pub fn late_start(episodes: usize) -> usize {
+    episodes / 2
+}
+
+/// The definitions in plain Rust, for one run's returns in episode order.
+pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> RunMetrics {
+    let late = &returns[late_start(returns.len())..];
+    let trailing = |e: usize| {
+        let w = &returns_final[(e + 1).saturating_sub(s.window)..=e];
+        w.iter().sum::<f64>() / w.len() as f64
+    };
+    RunMetrics {
+        average_reward: crate::metrics::mean(late.iter().copied()),
+        reward_variance: crate::metrics::population_variance(late),
+        episodes_to_threshold: (0..returns_final.len())
+            .find(|&e| trailing(e) >= s.threshold)
+            .map(|e| e + 1),
+        episodes_to_threshold_raw: returns
+            .iter()
+            .position(|&r| r >= s.threshold)
+            .map(|e| e + 1),
+    }
+}
+
+/// The same metrics with polars, for every run of `episodes` (columns `run`, `episode`,
+/// `return`, `return_final`, `late_start` = [`late_start`] of the run's length). Returns one row per run:
+/// `run, average_reward, reward_variance, episodes_to_threshold, episodes_to_threshold_raw`.
+pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame> {
+    let sorted = episodes.sort(["run", "episode"], SortMultipleOptions::default());
+    let late = sorted
+        .clone()
+        .filter(col("episode").gt_eq(col("late_start")))
+        .group_by([col("run")])
+        .agg([
+            col("return").mean().alias("average_reward"),
+            col("return").var(0).alias("reward_variance"),
+        ]);
+    let shifted: Vec<Expr> = (0..s.window)
+        .map(|k| col("return_final").shift(lit(k as i64)).over([col("run")]))
+        .collect::<PolarsResult<_>>()?;
+    let first = |lf: LazyFrame, pred: Expr, name: &str| {
+        lf.filter(pred)
+            .group_by([col("run")])
+            .agg([(col("episode").min() + lit(1u64)).alias(name)])
+    };
+    let trailing = sorted
+        .clone()
+        .with_column(polars::lazy::dsl::mean_horizontal(shifted, true)?.alias("trailing"));
+    let crossed = first(
+        trailing,
+        col("trailing").gt_eq(lit(s.threshold)),
+        "episodes_to_threshold",
+    );
+    let crossed_raw = first(
+        sorted,
+        col("return").gt_eq(lit(s.threshold)),
+        "episodes_to_threshold_raw",
+    );
+    let left = || JoinArgs::new(JoinType::Left);
+    late.join(crossed, [col("run")], [col("run")], left())
+        .join(crossed_raw, [col("run")], [col("run")], left())
+        .sort(["run"], SortMultipleOptions::default())
+        .collect()
+}
+
+/// Reads the metrics of `run` out of a [`per_run`] frame.
+pub fn row(df: &DataFrame, i: usize) -> PolarsResult<(String, RunMetrics)> {
+    let f = |name: &str| -> PolarsResult<Option<f64>> {
+        Ok(df.column(name)?.cast(&DataType::Float64)?.f64()?.get(i))
+    };
+    let run = df
+        .column("run")?
+        .str()?
+        .get(i)
+        .unwrap_or_default()
+        .to_string();
+    Ok((
+        run,
+        RunMetrics {
+            average_reward: f("average_reward")?.unwrap_or(f64::NAN),
+            reward_variance: f("reward_variance")?.unwrap_or(f64::NAN),
+            episodes_to_threshold: f("episodes_to_threshold")?.map(|v| v as usize),
+            episodes_to_threshold_raw: f("episodes_to_threshold_raw")?.map(|v| v as usize),
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    fn frame(runs: &[(&str, Vec<f64>, Vec<f64>)]) -> LazyFrame {
+        let mut run = vec![];
+        let mut episode = vec![];
+        let (mut ret, mut retf, mut n) = (vec![], vec![], vec![]);
+        // Rows out of order: the polars path must sort.
+        for (name, r, rf) in runs.iter().rev() {
+            for e in (0..r.len()).rev() {
+                run.push(name.to_string());
+                episode.push(e as u64);
+                ret.push(r[e]);
+                retf.push(rf[e]);
+                n.push(late_start(r.len()) as u64);
+            }
+        }
+        df!("run" => run, "episode" => episode, "return" => ret, "return_final" => retf, "late_start" => n).unwrap().lazy()
+    }
+
+    #[test]
+    fn polars_path_equals_the_reference_on_synthetic_runs() {
+        let mut rng = crate::rng::RunRng::seed_from_u64(5);
+        let mut runs = vec![];
+        for (k, len) in [40usize, 41, 100, 7].into_iter().enumerate() {
+            let r: Vec<f64> = (0..len)
+                .map(|e| -200.0 + 4.0 * e as f64 + rng.random_range(-30.0..30.0))
+                .collect();
+            let rf: Vec<f64> = r.iter().map(|v| v - rng.random_range(0.0..20.0)).collect();
+            runs.push((["a", "b", "c", "d"][k], r, rf));
+        }
+        // A run that reaches -40 at its first episode, and one that never does.
+        runs.push(("first", vec![-10.0; 12], vec![-20.0; 12]));
+        runs.push(("never", vec![-90.0; 12], vec![-95.0; 12]));
+        let s = MetricSettings::default();
+        let df = per_run(frame(&runs), s).unwrap();
+        assert_eq!(df.height(), runs.len());
+        for i in 0..df.height() {
+            let (name, got) = row(&df, i).unwrap();
+            let (_, r, rf) = runs.iter().find(|x| x.0 == name).unwrap();
+            let want = reference(r, rf, s);
+            assert!(
+                (got.average_reward - want.average_reward).abs() < 1e-9,
+                "{name}"
+            );
+            assert!(
+                (got.reward_variance - want.reward_variance).abs() < 1e-6,
+                "{name}"
+            );
+            assert_eq!(
+                got.episodes_to_threshold, want.episodes_to_threshold,
+                "{name}"
+            );
+            assert_eq!(
+                got.episodes_to_threshold_raw, want.episodes_to_threshold_raw,
+                "{name}"
+            );
+        }
+        let first = reference(&runs[4].1, &runs[4].2, s);
+        assert_eq!(
+            (first.episodes_to_threshold, first.episodes_to_threshold_raw),
+            (Some(1), Some(1))
+        );
+        let never = reference(&runs[5].1, &runs[5].2, s);
+        assert_eq!(
+            (never.episodes_to_threshold, never.episodes_to_threshold_raw),
+            (None, None)
+        );
+    }
+
+    #[test]
+    fn trailing_mean_uses_the_last_ten_episodes() {
+        // R_f: 9 episodes at -100 then -30: the trailing mean reaches -40 only once 9 of the
+        // last 10 are -30: episode 9 + 9 = 18 (1-based).
+        let mut rf = vec![-100.0; 9];
+        rf.extend(vec![-30.0; 20]);
+        let m = reference(&rf, &rf, MetricSettings::default());
+        // Trailing mean at e: (k * -30 + (10 - k) * -100) / 10 >= -40 needs k >= 9 (k = e - 8).
+        assert_eq!(m.episodes_to_threshold, Some(18));
+        assert_eq!(m.episodes_to_threshold_raw, Some(10));
+    }
+}

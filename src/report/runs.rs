@@ -1,0 +1,100 @@
+//! Finding an experiment's runs on disk and reading what they hold.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use polars::prelude::*;
+
+use crate::config::Config;
+use crate::experiment::{RunDir, RunState};
+
+/// One run directory of an experiment.
+#[derive(Debug, Clone)]
+pub struct RunInfo {
+    /// Run id (directory name).
+    pub id: String,
+    /// Its directory.
+    pub dir: PathBuf,
+    /// Its state.
+    pub state: RunState,
+    /// The resolved config (None if config.json is missing or unreadable).
+    pub config: Option<Config>,
+    /// The variant name, if any.
+    pub variant: Option<String>,
+}
+
+/// Every run directory under `experiment_dir`, sorted by id.
+pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
+    let entries = std::fs::read_dir(experiment_dir)
+        .with_context(|| format!("cannot read {}", experiment_dir.display()))?;
+    let mut runs = Vec::new();
+    for entry in entries {
+        let path = entry?.path();
+        if !path.is_dir() || !path.join("config.json").exists() {
+            continue;
+        }
+        let id = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default()
+            .to_string();
+        let meta: Option<serde_json::Value> = std::fs::read_to_string(path.join("config.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let config = meta
+            .as_ref()
+            .and_then(|m| serde_json::from_value::<Config>(m["config"].clone()).ok());
+        let variant = meta
+            .as_ref()
+            .and_then(|m| m["variant"].as_str().map(str::to_string));
+        let state = RunDir { path: path.clone() }.state();
+        runs.push(RunInfo {
+            id,
+            dir: path,
+            state,
+            config,
+            variant,
+        });
+    }
+    runs.sort_by(|a, b| a.id.cmp(&b.id));
+    Ok(runs)
+}
+
+/// A lazy scan of the finished runs' `episodes.parquet`, with `run` and `late_start` columns.
+pub fn scan_episodes(runs: &[&RunInfo]) -> anyhow::Result<LazyFrame> {
+    let frames = runs
+        .iter()
+        .map(|r| {
+            let path = PlRefPath::try_from_path(&r.dir.join("episodes.parquet"))?;
+            let n = super::metrics::late_start(r.config.as_ref().map_or(0, |c| c.train.episodes))
+                as u64;
+            Ok(LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
+                .select([col("episode"), col("return"), col("return_final")])
+                .with_columns([lit(r.id.as_str()).alias("run"), lit(n).alias("late_start")]))
+        })
+        .collect::<PolarsResult<Vec<_>>>()?;
+    anyhow::ensure!(!frames.is_empty(), "no finished runs to report");
+    Ok(concat(frames, UnionArgs::default())?)
+}
+
+/// The `return` column of each run, in episode order, keyed by run id.
+pub fn curves(runs: &[&RunInfo], column: &str) -> anyhow::Result<Vec<(String, Vec<f64>)>> {
+    let df = scan_episodes(runs)?
+        .select([col("run"), col("episode"), col(column)])
+        .sort(["run", "episode"], SortMultipleOptions::default())
+        .collect()?;
+    let run = df.column("run")?.str()?;
+    let values = df.column(column)?.f64()?;
+    let mut out: Vec<(String, Vec<f64>)> = Vec::new();
+    for i in 0..df.height() {
+        let id = run.get(i).unwrap_or_default();
+        if out.last().is_none_or(|(last, _)| last != id) {
+            out.push((id.to_string(), Vec::new()));
+        }
+        out.last_mut()
+            .expect("pushed")
+            .1
+            .push(values.get(i).unwrap_or(f64::NAN));
+    }
+    Ok(out)
+}

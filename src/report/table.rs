@@ -1,0 +1,94 @@
+//! One table, three renderings: Markdown, CSV and LaTeX.
+
+/// A table of formatted cells (Markdown/LaTeX) and raw cells (CSV).
+#[derive(Debug, Default, Clone)]
+pub struct Table {
+    /// Column names.
+    pub headers: Vec<String>,
+    /// Rows for Markdown and LaTeX (rounded, with intervals).
+    pub pretty: Vec<Vec<String>>,
+    /// CSV header.
+    pub csv_headers: Vec<String>,
+    /// Rows for CSV (full precision, one value per column).
+    pub raw: Vec<Vec<String>>,
+}
+
+/// A number for a CSV cell (empty for NaN or none).
+pub fn raw(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x}"),
+        _ => String::new(),
+    }
+}
+
+/// A number rounded for a pretty cell.
+pub fn pretty(v: Option<f64>, digits: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.digits$}"),
+        _ => "n/a".into(),
+    }
+}
+
+impl Table {
+    /// GitHub Markdown.
+    pub fn markdown(&self) -> String {
+        let mut s = format!("| {} |\n", self.headers.join(" | "));
+        s += &format!(
+            "|{}|\n",
+            self.headers
+                .iter()
+                .map(|_| "---")
+                .collect::<Vec<_>>()
+                .join("|")
+        );
+        for r in &self.pretty {
+            s += &format!("| {} |\n", r.join(" | "));
+        }
+        s
+    }
+
+    /// CSV (RFC 4180 quoting where needed).
+    pub fn csv(&self) -> String {
+        let quote = |c: &String| {
+            if c.contains([',', '"', '\n']) {
+                format!("\"{}\"", c.replace('"', "\"\""))
+            } else {
+                c.clone()
+            }
+        };
+        let line = |r: &Vec<String>| r.iter().map(quote).collect::<Vec<_>>().join(",") + "\n";
+        let mut s = line(&self.csv_headers);
+        self.raw.iter().for_each(|r| s += &line(r));
+        s
+    }
+
+    /// A LaTeX tabular (booktabs).
+    pub fn latex(&self, caption: &str) -> String {
+        let esc = |c: &str| {
+            c.replace('%', "\\%")
+                .replace('_', "\\_")
+                .replace('&', "\\&")
+                .replace('±', "$\\pm$")
+                .replace('−', "-")
+        };
+        let mut s = format!(
+            "% {caption}\n\\begin{{tabular}}{{{}}}\n\\toprule\n",
+            "l".repeat(self.headers.len())
+        );
+        s += &format!(
+            "{} \\\\\n\\midrule\n",
+            self.headers
+                .iter()
+                .map(|h| esc(h))
+                .collect::<Vec<_>>()
+                .join(" & ")
+        );
+        for r in &self.pretty {
+            s += &format!(
+                "{} \\\\\n",
+                r.iter().map(|c| esc(c)).collect::<Vec<_>>().join(" & ")
+            );
+        }
+        s + "\\bottomrule\n\\end{tabular}\n"
+    }
+}
