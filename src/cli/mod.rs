@@ -3,6 +3,7 @@
 mod bench;
 mod eval;
 mod experiment;
+mod inspect;
 mod report;
 mod train;
 
@@ -34,6 +35,8 @@ enum Command {
     Run(experiment::RunArgs),
     /// Aggregate an experiment directory into Table 2 (md, csv, tex) and its figures.
     Report(report::ReportArgs),
+    /// Print a run's MCAP channels, message counts and time span.
+    Inspect(inspect::InspectArgs),
 }
 
 /// A usage error: a bad flag value or config key (exit code 2).
@@ -75,5 +78,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Plan(args) => experiment::plan(args),
         Command::Run(args) => experiment::run(args),
         Command::Report(args) => report::run(args),
+        Command::Inspect(args) => inspect::run(args),
     }
 }

@@ -1,0 +1,55 @@
+//! DDPG learns to track a static target, and a run is reproducible bit for bit.
+//!
+//! Budget (fits CI, ~20 s per run on one core here): the SPEC learner with 64-unit layers
+//! instead of 256 (actor 7-64-64-2, critic state 64 / action 64 / joint 64), p = 0,
+//! 600 episodes of 200 steps (119 000 updates), seed 0; every other constant is the SPEC default.
+
+use std::sync::atomic::AtomicBool;
+
+use auvtrack::config::Config;
+use auvtrack::train::{train, MemoryRecorder};
+
+fn small_config() -> Config {
+    let mut cfg = Config::default();
+    cfg.apply_overrides(&[
+        "env.p=0".into(),
+        "seed=0".into(),
+        "train.episodes=600".into(),
+        "agent.actor_hidden=[64, 64]".into(),
+        "agent.critic_state_hidden=[64]".into(),
+        "agent.critic_action_hidden=[64]".into(),
+        "agent.critic_joint_hidden=[64]".into(),
+    ])
+    .unwrap();
+    cfg
+}
+
+fn curve(cfg: &Config) -> Vec<f64> {
+    let mut rec = MemoryRecorder::default();
+    train(cfg, &mut rec, &AtomicBool::new(false)).unwrap();
+    rec.episodes.iter().map(|e| e.return_final).collect()
+}
+
+#[test]
+fn ddpg_learns_to_track_a_static_target_reproducibly() {
+    let cfg = small_config();
+    let first = curve(&cfg);
+    let last10 = first[first.len() - 10..].iter().sum::<f64>() / 10.0;
+    let start10 = first[..10].iter().sum::<f64>() / 10.0;
+    assert!(
+        start10 < -100.0,
+        "the untrained policy should be poor (first 10 episodes: {start10:.1})"
+    );
+    assert!(
+        last10 > -40.0,
+        "mean R_f over the last 10 episodes is {last10:.1}, not above -40"
+    );
+    let second = curve(&cfg);
+    assert!(
+        first
+            .iter()
+            .zip(&second)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "same seed, different returns"
+    );
+}
