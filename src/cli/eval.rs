@@ -40,7 +40,29 @@ pub struct EvalArgs {
     json: bool,
 }
 
+/// The config of a trained run (`run:RESULTS_DIR/RUN_ID`) from its config.json.
+fn run_config(dir: &std::path::Path) -> Result<crate::config::Config, UsageError> {
+    let path = dir.join("config.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        UsageError(format!(
+            "--controller run:{}: cannot read {}: {e}",
+            dir.display(),
+            path.display()
+        ))
+    })?;
+    let meta: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| UsageError(format!("{}: {e}", path.display())))?;
+    serde_json::from_value(meta["config"].clone())
+        .map_err(|e| UsageError(format!("{}: `config`: {e}", path.display())))
+}
+
 fn controller(name: &str, cfg: &crate::config::Config) -> Result<Box<dyn Policy>, UsageError> {
+    if let Some(dir) = name.strip_prefix("run:") {
+        let dir = std::path::Path::new(dir);
+        let actor = crate::agent::load_actor(dir, &cfg.agent.actor_hidden)
+            .map_err(|e| UsageError(format!("--controller {name}: {e} (is the run finished?)")))?;
+        return Ok(Box::new(actor));
+    }
     match name {
         "pd" => Ok(Box::new(crate::env::Pd { dt: cfg.env.dt, ..cfg.eval.pd })),
         "zero" => Ok(Box::new(ZeroPolicy)),
@@ -55,7 +77,15 @@ fn controller(name: &str, cfg: &crate::config::Config) -> Result<Box<dyn Policy>
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let mut overrides = vec![format!("env.p={}", args.p)];
     overrides.extend(args.overrides.iter().cloned());
-    let cfg = config_with(&overrides)?;
+    // A trained run is evaluated in the environment it was trained in (its own constants).
+    let cfg = match args.controller.strip_prefix("run:") {
+        Some(dir) => {
+            let mut cfg = run_config(std::path::Path::new(dir))?;
+            cfg.apply_overrides(&overrides)?;
+            cfg
+        }
+        None => config_with(&overrides)?,
+    };
     let mut policy = controller(&args.controller, &cfg)?;
     let start = match args.start {
         StartArg::Test => Start::Test,

@@ -31,6 +31,20 @@ pub struct Panel {
     pub bands: Vec<Band>,
 }
 
+/// Axes of a figure.
+pub struct Axes<'a> {
+    /// X-axis label.
+    pub x_label: &'a str,
+    /// X value of point i is `i * x_step`.
+    pub x_step: f64,
+    /// Y-axis label.
+    pub y_label: &'a str,
+    /// A horizontal reference line (the -40 threshold, or 0).
+    pub reference: Option<f64>,
+    /// Lowest and highest y shown (values beyond are clipped).
+    pub y_limits: (f64, f64),
+}
+
 /// Colour of each algorithm in every figure.
 pub fn color(a: Algorithm) -> RGBColor {
     match a {
@@ -63,8 +77,7 @@ pub fn band(curves: &[Vec<f64>], cfg: &ReportConfig, rng: &mut RunRng) -> Vec<(f
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     panels: &[Panel],
-    threshold: f64,
-    y_label: &str,
+    axes: &Axes<'_>,
 ) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
@@ -80,57 +93,55 @@ where
             .max()
             .unwrap_or(1)
             .max(2) as f64;
+        let x_max = (len - 1.0) * axes.x_step;
+        let finite = |v: &f64| v.is_finite();
         let lows = panel
             .bands
             .iter()
             .flat_map(|b| b.points.iter().map(|p| p.1))
-            .filter(|v| v.is_finite());
+            .filter(finite);
         let highs = panel
             .bands
             .iter()
             .flat_map(|b| b.points.iter().map(|p| p.2))
-            .filter(|v| v.is_finite());
-        let y_min = lows.fold(threshold - 10.0, f64::min).max(-300.0);
-        let y_max = highs
-            .fold(threshold + 10.0, f64::max)
-            .min(0.0)
-            .max(threshold + 10.0);
+            .filter(finite);
+        let r = axes.reference.unwrap_or(f64::NAN);
+        let (lo, hi) = (lows.fold(r, f64::min), highs.fold(r, f64::max));
+        let pad = 0.05 * (hi - lo).abs().max(1e-3);
+        let y_min = (lo - pad).max(axes.y_limits.0);
+        let y_max = (hi + pad).min(axes.y_limits.1).max(y_min + 1e-3);
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..len, y_min..y_max)
+            .build_cartesian_2d(0.0..x_max, y_min..y_max)
             .map_err(err)?;
         chart
             .configure_mesh()
-            .x_desc("episode")
-            .y_desc(y_label)
+            .x_desc(axes.x_label)
+            .y_desc(axes.y_label)
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(err)?;
         let clip = |v: f64| v.clamp(y_min, y_max);
+        let x = |i: usize| i as f64 * axes.x_step;
         for b in &panel.bands {
-            let upper = b
-                .points
-                .iter()
-                .enumerate()
-                .map(|(e, p)| (e as f64 + 1.0, clip(p.2)));
-            let lower = b
-                .points
-                .iter()
-                .enumerate()
-                .rev()
-                .map(|(e, p)| (e as f64 + 1.0, clip(p.1)));
-            let outline: Vec<(f64, f64)> = upper.chain(lower).filter(|p| p.1.is_finite()).collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(outline, b.color.mix(0.18))))
-                .map_err(err)?;
-            let line = b
-                .points
-                .iter()
-                .enumerate()
-                .map(|(e, p)| (e as f64 + 1.0, clip(p.0)));
+            if b.points.iter().any(|p| p.1 != p.2) {
+                let upper = b.points.iter().enumerate().map(|(i, p)| (x(i), clip(p.2)));
+                let lower = b
+                    .points
+                    .iter()
+                    .enumerate()
+                    .rev()
+                    .map(|(i, p)| (x(i), clip(p.1)));
+                let outline: Vec<(f64, f64)> =
+                    upper.chain(lower).filter(|p| p.1.is_finite()).collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(outline, b.color.mix(0.18))))
+                    .map_err(err)?;
+            }
+            let line = b.points.iter().enumerate().map(|(i, p)| (x(i), clip(p.0)));
             let color = b.color;
             chart
                 .draw_series(LineSeries::new(line, color.stroke_width(2)))
@@ -140,16 +151,18 @@ where
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
         }
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(0.0, threshold), (len, threshold)],
-                6,
-                4,
-                BLACK.stroke_width(1),
-            ))
-            .map_err(err)?
-            .label(format!("{threshold}"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        if let Some(r) = axes.reference {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, r), (x_max, r)],
+                    6,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(err)?
+                .label(format!("{r}"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -163,26 +176,18 @@ where
 }
 
 /// Writes `stem.png` and `stem.svg` of the panels.
-pub fn save(
-    dir: &Path,
-    stem: &str,
-    panels: &[Panel],
-    threshold: f64,
-    y_label: &str,
-) -> anyhow::Result<()> {
+pub fn save(dir: &Path, stem: &str, panels: &[Panel], axes: &Axes<'_>) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
     let size = (520 * panels.len().max(1) as u32, 440);
     draw(
         BitMapBackend::new(&dir.join(format!("{stem}.png")), size).into_drawing_area(),
         panels,
-        threshold,
-        y_label,
+        axes,
     )?;
     draw(
         SVGBackend::new(&dir.join(format!("{stem}.svg")), size).into_drawing_area(),
         panels,
-        threshold,
-        y_label,
+        axes,
     )?;
     Ok(())
 }
@@ -241,11 +246,17 @@ pub fn learning_curves(
         });
     }
     let label = format!("return, trailing {}-episode mean", cfg.window);
+    let axes = Axes {
+        x_label: "episode",
+        x_step: 1.0,
+        y_label: &label,
+        reference: Some(cfg.threshold),
+        y_limits: (-300.0, 0.0),
+    };
     save(
         &experiment_dir.join("figures"),
         "learning_curves",
         &panels,
-        cfg.threshold,
-        &label,
+        &axes,
     )
 }

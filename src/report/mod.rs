@@ -1,5 +1,6 @@
 //! Aggregating an experiment's runs into the paper's tables and figures (polars).
 
+pub mod controllers;
 pub mod figures;
 pub mod metrics;
 pub mod paper;
@@ -319,5 +320,6 @@ pub fn report(experiment_dir: &Path, cfg: &ReportConfig) -> anyhow::Result<Strin
         t.latex(&format!("Table 2 ({name})")).as_bytes(),
     )?;
     figures::learning_curves(experiment_dir, &runs, cfg).context("learning-curve figure")?;
-    Ok(md)
+    let controllers = controllers::report(experiment_dir, &runs, cfg).context("Tables 3 and 4")?;
+    Ok(md + "\n" + &controllers)
 }

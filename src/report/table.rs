@@ -32,17 +32,17 @@ pub fn pretty(v: Option<f64>, digits: usize) -> String {
 impl Table {
     /// GitHub Markdown.
     pub fn markdown(&self) -> String {
-        let mut s = format!("| {} |\n", self.headers.join(" | "));
-        s += &format!(
-            "|{}|\n",
-            self.headers
+        let row = |cells: &[String]| {
+            cells
                 .iter()
-                .map(|_| "---")
+                .map(|c| c.replace('|', "\\|"))
                 .collect::<Vec<_>>()
-                .join("|")
-        );
+                .join(" | ")
+        };
+        let mut s = format!("| {} |\n", row(&self.headers));
+        s += &format!("|{}|\n", vec!["---"; self.headers.len()].join("|"));
         for r in &self.pretty {
-            s += &format!("| {} |\n", r.join(" | "));
+            s += &format!("| {} |\n", row(r));
         }
         s
     }
@@ -68,8 +68,8 @@ impl Table {
             c.replace('%', "\\%")
                 .replace('_', "\\_")
                 .replace('&', "\\&")
-                .replace('±', "$\\pm$")
-                .replace('−', "-")
+                .replace('|', "$|$")
+                .replace('^', "\\^{}")
         };
         let mut s = format!(
             "% {caption}\n\\begin{{tabular}}{{{}}}\n\\toprule\n",

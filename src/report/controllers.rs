@@ -1,0 +1,477 @@
+//! Tables 3 and 4 (controller tests of the trained actors, with the PD row) and the
+//! Figures 7 and 8 analogues (relative position against time), from the runs' `eval.parquet`.
+
+use std::path::Path;
+
+use polars::prelude::*;
+
+use super::figures::{color, save, Axes, Band, Panel};
+use super::paper;
+use super::runs::RunInfo;
+use super::stats::{bootstrap_ci, mean};
+use super::table::{pretty, raw, Table};
+use super::ReportConfig;
+use crate::agent::load_actor;
+use crate::config::Config;
+use crate::env::{Pd, Policy, Start};
+use crate::experiment::RunState;
+use crate::replay::Algorithm;
+use crate::rng::RunRng;
+use crate::train::{evaluate, ControllerReport, EvalEpisode, EvalOptions};
+
+/// Reads a run's evaluation episodes at target-motion probability `p`.
+pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> {
+    let path = PlRefPath::try_from_path(&run.dir.join("eval.parquet"))?;
+    let df = LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
+        .filter(col("p").eq(lit(p)))
+        .collect()?;
+    let f = |name: &str| -> anyhow::Result<Vec<f64>> {
+        let c = df.column(name)?.f64()?;
+        Ok((0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect())
+    };
+    let (ret, sty, stz, osy, osz) = (
+        f("return")?,
+        f("settling_time_y")?,
+        f("settling_time_z")?,
+        f("overshoot_y")?,
+        f("overshoot_z")?,
+    );
+    let (ssy, ssz, may, maz, msy, msz) = (
+        f("steady_state_error_y")?,
+        f("steady_state_error_z")?,
+        f("mean_abs_y")?,
+        f("mean_abs_z")?,
+        f("msd_y")?,
+        f("msd_z")?,
+    );
+    Ok((0..df.height())
+        .map(|i| EvalEpisode {
+            p,
+            episode: i,
+            return_: ret[i],
+            sums: Default::default(),
+            settling_time_y: sty[i],
+            settling_time_z: stz[i],
+            overshoot_y: osy[i],
+            overshoot_z: osz[i],
+            steady_state_error_y: ssy[i],
+            steady_state_error_z: ssz[i],
+            mean_abs_y: may[i],
+            mean_abs_z: maz[i],
+            msd_y: msy[i],
+            msd_z: msz[i],
+            y: vec![],
+            z: vec![],
+        })
+        .collect())
+}
+
+/// One controller's evaluation: a label and its report.
+struct Evaluated {
+    algorithm: Option<Algorithm>,
+    seed: u64,
+    report: ControllerReport,
+    run: Option<RunInfo>,
+}
+
+/// The finished runs of `algorithm` trained at `p`.
+fn trained(runs: &[RunInfo], algorithm: Algorithm, p: f64) -> Vec<&RunInfo> {
+    runs.iter()
+        .filter(|r| r.state == RunState::Done && r.variant.is_none())
+        .filter(|r| {
+            r.config
+                .as_ref()
+                .is_some_and(|c| c.algorithm == algorithm && c.env.p == p)
+        })
+        .collect()
+}
+
+/// Per-seed reports of each algorithm's actors trained at `train_p`, evaluated at `eval_p`.
+fn evaluated(
+    runs: &[RunInfo],
+    train_p: f64,
+    eval_p: f64,
+) -> anyhow::Result<Vec<(Algorithm, Vec<Evaluated>)>> {
+    let mut out = Vec::new();
+    for algo in Algorithm::ALL {
+        let mut seeds = Vec::new();
+        for r in trained(runs, algo, train_p) {
+            let eps = eval_episodes(r, eval_p)?;
+            if !eps.is_empty() {
+                let seed = r.config.as_ref().map_or(0, |c| c.seed);
+                seeds.push(Evaluated {
+                    algorithm: Some(algo),
+                    seed,
+                    report: ControllerReport::of(&eps, eval_p),
+                    run: Some(r.clone()),
+                });
+            }
+        }
+        if !seeds.is_empty() {
+            out.push((algo, seeds));
+        }
+    }
+    Ok(out)
+}
+
+/// The seed whose evaluation return is the median (the lower one for an even count).
+fn median_seed(seeds: &[Evaluated]) -> &Evaluated {
+    let mut order: Vec<&Evaluated> = seeds.iter().collect();
+    order.sort_by(|a, b| a.report.return_mean.total_cmp(&b.report.return_mean));
+    order[(order.len() - 1) / 2]
+}
+
+fn pd_report(cfg: &Config, p: f64) -> anyhow::Result<ControllerReport> {
+    let mut pd = Pd {
+        dt: cfg.env.dt,
+        ..cfg.eval.pd
+    };
+    let opts = EvalOptions {
+        p,
+        episodes: cfg.eval.episodes,
+        start: Start::Test,
+        seed: 0,
+    };
+    Ok(evaluate(&mut pd, &cfg.env, &cfg.eval, opts, None)?.1)
+}
+
+type Metric = fn(&ControllerReport) -> Option<f64>;
+
+#[allow(clippy::too_many_arguments)]
+fn rows(
+    table: &mut Table,
+    pd_gains: (f64, f64),
+    groups: &[(Algorithm, Vec<Evaluated>)],
+    pd: &Evaluated,
+    metrics: &[(Metric, usize)],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+    extra: &[String],
+) {
+    let single = |t: &mut Table, name: String, e: &Evaluated| {
+        let mut row = vec![name.clone()];
+        row.extend(extra.iter().cloned());
+        row.extend(metrics.iter().map(|(m, d)| pretty(m(&e.report), *d)));
+        t.pretty.push(row);
+        let mut r = vec![name];
+        r.extend(extra.iter().cloned());
+        r.extend(
+            metrics
+                .iter()
+                .flat_map(|(m, _)| [raw(m(&e.report)), String::new(), String::new()]),
+        );
+        t.raw.push(r);
+    };
+    for (algo, seeds) in groups {
+        let med = median_seed(seeds);
+        single(
+            table,
+            format!("{} (median seed {})", algo.label(), med.seed),
+            med,
+        );
+        let mut row = vec![format!(
+            "{} (mean of {} seeds [{:.0} % CI])",
+            algo.label(),
+            seeds.len(),
+            cfg.confidence * 100.0
+        )];
+        row.extend(extra.iter().cloned());
+        let mut r = vec![format!("{} (mean of {} seeds)", algo.label(), seeds.len())];
+        r.extend(extra.iter().cloned());
+        for (m, d) in metrics {
+            let v: Vec<f64> = seeds.iter().filter_map(|e| m(&e.report)).collect();
+            let (lo, hi) = bootstrap_ci(&v, mean, cfg.bootstrap_reps, cfg.confidence, rng);
+            let mu = if v.is_empty() { None } else { Some(mean(&v)) };
+            row.push(format!(
+                "{} [{}, {}]",
+                pretty(mu, *d),
+                pretty(Some(lo), *d),
+                pretty(Some(hi), *d)
+            ));
+            r.extend([raw(mu), raw(Some(lo)), raw(Some(hi))]);
+        }
+        table.pretty.push(row);
+        table.raw.push(r);
+    }
+    let pd_extra: Vec<String> = extra
+        .iter()
+        .enumerate()
+        .map(|(i, e)| if i == 0 { "-".into() } else { e.clone() })
+        .collect();
+    let name = format!("PD (Kp {}, Kd {})", pd_gains.0, pd_gains.1);
+    let mut row = vec![name.clone()];
+    row.extend(pd_extra.iter().cloned());
+    row.extend(metrics.iter().map(|(m, d)| pretty(m(&pd.report), *d)));
+    table.pretty.push(row);
+    let mut r = vec![name];
+    r.extend(pd_extra);
+    r.extend(
+        metrics
+            .iter()
+            .flat_map(|(m, _)| [raw(m(&pd.report)), String::new(), String::new()]),
+    );
+    table.raw.push(r);
+}
+
+/// Writes `table3.{md,csv,tex}`, `table4.{md,csv,tex}` and figures 7 and 8; returns the Markdown.
+pub fn report(
+    experiment_dir: &Path,
+    runs: &[RunInfo],
+    cfg: &ReportConfig,
+) -> anyhow::Result<String> {
+    let Some(base) = runs
+        .iter()
+        .find(|r| r.state == RunState::Done)
+        .and_then(|r| r.config.clone())
+    else {
+        return Ok(String::new());
+    };
+    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
+    let mut md = String::new();
+
+    // Table 3: static target, actors trained at p = 0.
+    let static_groups = evaluated(runs, 0.0, 0.0)?;
+    if !static_groups.is_empty() {
+        let pd = Evaluated {
+            algorithm: None,
+            seed: 0,
+            report: pd_report(&base, 0.0)?,
+            run: None,
+        };
+        let metrics: [(Metric, usize); 6] = [
+            (|r| r.settling_time_y, 3),
+            (|r| r.steady_state_error_y, 4),
+            (|r| r.overshoot_y, 4),
+            (|r| r.settling_time_z, 3),
+            (|r| r.steady_state_error_z, 4),
+            (|r| r.overshoot_z, 4),
+        ];
+        let names = [
+            "sway settling time (s)",
+            "sway steady-state error (m)",
+            "sway overshoot (m)",
+            "heave settling time (s)",
+            "heave steady-state error (m)",
+            "heave overshoot (m)",
+        ];
+        let mut t = Table {
+            headers: std::iter::once("controller")
+                .chain(names)
+                .map(String::from)
+                .collect(),
+            ..Table::default()
+        };
+        t.csv_headers = vec!["controller".into()];
+        for n in [
+            "settling_time_y",
+            "steady_state_error_y",
+            "overshoot_y",
+            "settling_time_z",
+            "steady_state_error_z",
+            "overshoot_z",
+        ] {
+            t.csv_headers
+                .extend([n.to_string(), format!("{n}_ci_low"), format!("{n}_ci_high")]);
+        }
+        rows(
+            &mut t,
+            (base.eval.pd.kp, base.eval.pd.kd),
+            &static_groups,
+            &pd,
+            &metrics,
+            cfg,
+            &mut rng,
+            &[],
+        );
+        for (algo, _) in &static_groups {
+            let v = paper::table3(*algo);
+            t.pretty.push(
+                std::iter::once(format!("{} (paper)", algo.label()))
+                    .chain(v.iter().map(|x| format!("{x:.4}")))
+                    .collect(),
+            );
+            t.raw.push(
+                std::iter::once(format!("{} (paper)", algo.label()))
+                    .chain(
+                        v.iter()
+                            .flat_map(|x| [x.to_string(), String::new(), String::new()]),
+                    )
+                    .collect(),
+            );
+        }
+        let intro = format!(
+            "# Table 3: static target (p = 0)\n\nActors trained at p = 0, deterministic policy from the evaluation start (1 m at 45 degrees, upper left), \
+             sensor noise on, {} episodes per controller; settling time = first time after which |x| stays within 2 % of |x_0| \
+             (mean over the episodes that settle), overshoot past zero, steady-state error = mean |x| over the last 50 samples.\n\n",
+            base.eval.episodes
+        );
+        let text = intro + &t.markdown();
+        crate::fsutil::write_atomic(&experiment_dir.join("table3.md"), text.as_bytes())?;
+        crate::fsutil::write_atomic(&experiment_dir.join("table3.csv"), t.csv().as_bytes())?;
+        crate::fsutil::write_atomic(
+            &experiment_dir.join("table3.tex"),
+            t.latex("Table 3").as_bytes(),
+        )?;
+        md += &text;
+        trajectories(experiment_dir, &static_groups, &base, 0.0, "figure7_static")?;
+    }
+
+    // Table 4: dynamic target; actors trained at the same p where there are any, else at p = 0.
+    let mut t = Table::default();
+    let names = ["mean |y| (m)", "msd y (m^2)", "mean |z| (m)", "msd z (m^2)"];
+    t.headers = ["controller", "trained at p", "tested at p"]
+        .into_iter()
+        .chain(names)
+        .map(String::from)
+        .collect();
+    t.csv_headers = ["controller", "train_p", "eval_p"]
+        .map(String::from)
+        .to_vec();
+    for n in ["mean_abs_y", "msd_y", "mean_abs_z", "msd_z"] {
+        t.csv_headers
+            .extend([n.to_string(), format!("{n}_ci_low"), format!("{n}_ci_high")]);
+    }
+    let metrics: [(Metric, usize); 4] = [
+        (|r| r.mean_abs_y, 4),
+        (|r| r.msd_y, 5),
+        (|r| r.mean_abs_z, 4),
+        (|r| r.msd_z, 5),
+    ];
+    let mut any = false;
+    for eval_p in [0.25, 0.5] {
+        let mut groups = evaluated(runs, eval_p, eval_p)?;
+        let mut train_p = eval_p;
+        if groups.is_empty() {
+            groups = evaluated(runs, 0.0, eval_p)?;
+            train_p = 0.0;
+        }
+        if groups.is_empty() {
+            continue;
+        }
+        any = true;
+        let pd = Evaluated {
+            algorithm: None,
+            seed: 0,
+            report: pd_report(&base, eval_p)?,
+            run: None,
+        };
+        rows(
+            &mut t,
+            (base.eval.pd.kp, base.eval.pd.kd),
+            &groups,
+            &pd,
+            &metrics,
+            cfg,
+            &mut rng,
+            &[train_p.to_string(), eval_p.to_string()],
+        );
+        if eval_p == 0.25 {
+            for (algo, _) in &groups {
+                let v = paper::table4(*algo);
+                let name = format!("{} (paper)", algo.label());
+                t.pretty.push(
+                    [name.clone(), "0.25".into(), "0.25".into()]
+                        .into_iter()
+                        .chain(v.iter().map(|x| format!("{x:.4}")))
+                        .collect(),
+                );
+                t.raw.push(
+                    [name, "0.25".into(), "0.25".into()]
+                        .into_iter()
+                        .chain(
+                            v.iter()
+                                .flat_map(|x| [x.to_string(), String::new(), String::new()]),
+                        )
+                        .collect(),
+                );
+            }
+            trajectories(experiment_dir, &groups, &base, eval_p, "figure8_dynamic")?;
+        }
+    }
+    if any {
+        let intro = format!(
+            "# Table 4: dynamic target\n\nDeterministic policy from the evaluation start, {} episodes per controller; mean |y|, |z| and their \
+             population variance (\"mean square deviation\") over samples 50..200 of each episode, averaged over the episodes.\n\n",
+            base.eval.episodes
+        );
+        let text = intro + &t.markdown();
+        crate::fsutil::write_atomic(&experiment_dir.join("table4.md"), text.as_bytes())?;
+        crate::fsutil::write_atomic(&experiment_dir.join("table4.csv"), t.csv().as_bytes())?;
+        crate::fsutil::write_atomic(
+            &experiment_dir.join("table4.tex"),
+            t.latex("Table 4").as_bytes(),
+        )?;
+        md += "\n";
+        md += &text;
+    }
+    Ok(md)
+}
+
+/// Relative position y and z against time, one evaluation episode (episode 0 of the run's
+/// evaluation seed, replayed exactly) for each algorithm's median-seed actor and the PD.
+fn trajectories(
+    dir: &Path,
+    groups: &[(Algorithm, Vec<Evaluated>)],
+    base: &Config,
+    p: f64,
+    stem: &str,
+) -> anyhow::Result<()> {
+    let mut lines: Vec<(String, plotters::style::RGBColor, Vec<f64>, Vec<f64>)> = Vec::new();
+    let one = |policy: &mut dyn Policy, cfg: &Config, seed: u64| -> anyhow::Result<EvalEpisode> {
+        let opts = EvalOptions {
+            p,
+            episodes: 1,
+            start: Start::Test,
+            seed,
+        };
+        Ok(evaluate(policy, &cfg.env, &cfg.eval, opts, None)?
+            .0
+            .remove(0))
+    };
+    for (algo, seeds) in groups {
+        let med = median_seed(seeds);
+        let Some(run) = &med.run else { continue };
+        let Some(cfg) = &run.config else { continue };
+        let mut actor = load_actor(&run.dir, &cfg.agent.actor_hidden)?;
+        let e = one(&mut actor, cfg, cfg.seed)?;
+        let _ = med.algorithm;
+        lines.push((
+            format!("{} (seed {})", algo.label(), cfg.seed),
+            color(*algo),
+            e.y,
+            e.z,
+        ));
+    }
+    let mut pd = Pd {
+        dt: base.env.dt,
+        ..base.eval.pd
+    };
+    let e = one(&mut pd, base, 0)?;
+    lines.push(("PD".into(), plotters::style::RGBColor(90, 90, 90), e.y, e.z));
+    let panel = |title: &str,
+                 pick: fn(
+        &(String, plotters::style::RGBColor, Vec<f64>, Vec<f64>),
+    ) -> &Vec<f64>| Panel {
+        title: title.into(),
+        bands: lines
+            .iter()
+            .map(|l| Band {
+                label: l.0.clone(),
+                color: l.1,
+                points: pick(l).iter().map(|&v| (v, v, v)).collect(),
+            })
+            .collect(),
+    };
+    let panels = [
+        panel(&format!("sway y, p = {p}"), |l| &l.2),
+        panel(&format!("heave z, p = {p}"), |l| &l.3),
+    ];
+    let axes = Axes {
+        x_label: "time (s)",
+        x_step: base.env.dt,
+        y_label: "relative position (m)",
+        reference: Some(0.0),
+        y_limits: (-2.0, 2.0),
+    };
+    save(&dir.join("figures"), stem, &panels, &axes)
+}

@@ -1,0 +1,158 @@
+//! The command line as a user runs it: eval of the reference controllers, bad settings.
+
+use std::process::Command;
+
+fn auvtrack(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_auvtrack"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn eval_json(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["eval", "--json"];
+    all.extend_from_slice(args);
+    let (code, out, err) = auvtrack(&all);
+    assert_eq!(code, Some(0), "{err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+#[test]
+fn pd_is_a_good_tracker_and_zero_and_random_are_the_floor() {
+    let train = ["--p", "0.25", "--episodes", "200", "--start", "train"];
+    let pd = eval_json(&[&["--controller", "pd"][..], &train[..]].concat());
+    let r = pd["return_mean"].as_f64().unwrap();
+    assert!(
+        (-31.0..=-23.0).contains(&r),
+        "PD at p = 0.25 scores {r}, SPEC says about -27"
+    );
+    for key in [
+        "return_std",
+        "return_min",
+        "return_max",
+        "settling_time_y",
+        "settling_time_z",
+        "overshoot_y",
+        "overshoot_z",
+        "steady_state_error_y",
+        "steady_state_error_z",
+        "mean_abs_y",
+        "mean_abs_z",
+        "msd_y",
+        "msd_z",
+    ] {
+        assert!(pd.get(key).is_some(), "missing {key}");
+    }
+    for c in ["zero", "random"] {
+        let v = eval_json(&[&["--controller", c][..], &train[..]].concat());
+        assert!(
+            v["return_mean"].as_f64().unwrap() < -100.0,
+            "{c}: {}",
+            v["return_mean"]
+        );
+    }
+}
+
+#[test]
+fn pd_row_has_its_spec_scale_on_the_static_test() {
+    // Table 3 of the PD: settling about 2.8 s on both axes, overshoot under 0.01 m.
+    let v = eval_json(&[
+        "--controller",
+        "pd",
+        "--p",
+        "0",
+        "--episodes",
+        "20",
+        "--start",
+        "test",
+    ]);
+    for axis in ["y", "z"] {
+        let st = v[format!("settling_time_{axis}")].as_f64().unwrap();
+        assert!((2.6..=3.0).contains(&st), "settling {axis} {st}");
+        assert!(v[format!("overshoot_{axis}")].as_f64().unwrap() < 0.01);
+        assert_eq!(v[format!("settled_fraction_{axis}")].as_f64().unwrap(), 1.0);
+    }
+    // Noise off: the deterministic reference return of SPEC §1.
+    let v = eval_json(&[
+        "--controller",
+        "pd",
+        "--p",
+        "0",
+        "--episodes",
+        "1",
+        "--set",
+        "env.sigma_obs=0",
+    ]);
+    assert!((v["return_mean"].as_f64().unwrap() - -15.6384036923).abs() < 1e-6);
+}
+
+#[test]
+fn evaluations_are_deterministic_per_seed() {
+    let a = eval_json(&[
+        "--controller",
+        "random",
+        "--p",
+        "0.5",
+        "--episodes",
+        "5",
+        "--seed",
+        "3",
+    ]);
+    let b = eval_json(&[
+        "--controller",
+        "random",
+        "--p",
+        "0.5",
+        "--episodes",
+        "5",
+        "--seed",
+        "3",
+    ]);
+    let c = eval_json(&[
+        "--controller",
+        "random",
+        "--p",
+        "0.5",
+        "--episodes",
+        "5",
+        "--seed",
+        "4",
+    ]);
+    assert_eq!(a, b);
+    assert_ne!(a["return_mean"], c["return_mean"]);
+}
+
+#[test]
+fn bad_settings_exit_2_and_name_the_key() {
+    let (code, _, err) = auvtrack(&["eval", "--set", "env.sigma=0"]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("env.sigma") && err.contains("sigma_obs"),
+        "{err}"
+    );
+    let (code, _, err) = auvtrack(&["eval", "--set", "env.include_heave_uw=maybe"]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("env.include_heave_uw") && err.contains("boolean"),
+        "{err}"
+    );
+    let (code, _, err) = auvtrack(&["eval", "--p", "1.5"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("env.p") && err.contains("[0, 1]"), "{err}");
+    let (code, _, err) = auvtrack(&["train", "--algo", "sac"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("aerdpg"), "{err}");
+    let (code, _, _) = auvtrack(&[
+        "eval",
+        "--set",
+        "env.include_heave_uw=false",
+        "--episodes",
+        "1",
+    ]);
+    assert_eq!(code, Some(0));
+}
