@@ -68,7 +68,6 @@ pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> 
 
 /// One controller's evaluation: a label and its report.
 struct Evaluated {
-    algorithm: Option<Algorithm>,
     seed: u64,
     report: ControllerReport,
     run: Option<RunInfo>,
@@ -100,7 +99,6 @@ fn evaluated(
             if !eps.is_empty() {
                 let seed = r.config.as_ref().map_or(0, |c| c.seed);
                 seeds.push(Evaluated {
-                    algorithm: Some(algo),
                     seed,
                     report: ControllerReport::of(&eps, eval_p),
                     run: Some(r.clone()),
@@ -233,7 +231,6 @@ pub fn report(
     let static_groups = evaluated(runs, 0.0, 0.0)?;
     if !static_groups.is_empty() {
         let pd = Evaluated {
-            algorithm: None,
             seed: 0,
             report: pd_report(&base, 0.0)?,
             run: None,
@@ -350,7 +347,6 @@ pub fn report(
         }
         any = true;
         let pd = Evaluated {
-            algorithm: None,
             seed: 0,
             report: pd_report(&base, eval_p)?,
             run: None,
@@ -434,7 +430,6 @@ fn trajectories(
         let Some(cfg) = &run.config else { continue };
         let mut actor = load_actor(&run.dir, &cfg.agent.actor_hidden)?;
         let e = one(&mut actor, cfg, cfg.seed)?;
-        let _ = med.algorithm;
         lines.push((
             format!("{} (seed {})", algo.label(), cfg.seed),
             color(*algo),
@@ -448,23 +443,20 @@ fn trajectories(
     };
     let e = one(&mut pd, base, 0)?;
     lines.push(("PD".into(), plotters::style::RGBColor(90, 90, 90), e.y, e.z));
-    let panel = |title: &str,
-                 pick: fn(
-        &(String, plotters::style::RGBColor, Vec<f64>, Vec<f64>),
-    ) -> &Vec<f64>| Panel {
-        title: title.into(),
+    let panel = |title: String, axis: usize| Panel {
+        title,
         bands: lines
             .iter()
-            .map(|l| Band {
-                label: l.0.clone(),
-                color: l.1,
-                points: pick(l).iter().map(|&v| (v, v, v)).collect(),
+            .map(|(label, color, y, z)| Band {
+                label: label.clone(),
+                color: *color,
+                points: [y, z][axis].iter().map(|&v| (v, v, v)).collect(),
             })
             .collect(),
     };
     let panels = [
-        panel(&format!("sway y, p = {p}"), |l| &l.2),
-        panel(&format!("heave z, p = {p}"), |l| &l.3),
+        panel(format!("sway y, p = {p}"), 0),
+        panel(format!("heave z, p = {p}"), 1),
     ];
     let axes = Axes {
         x_label: "time (s)",
