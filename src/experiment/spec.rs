@@ -299,9 +299,7 @@ impl Spec {
                         format!("{} does not exist", base_path.display()),
                     ));
                 }
-                let mut base = Self::load_chain(&base_path, seen)?;
-                base.variants.clear();
-                base
+                Self::load_chain(&base_path, seen)?
             }
             None => Spec {
                 name: String::new(),
@@ -376,6 +374,8 @@ impl Spec {
                     let DeValue::Array(items) = v.get_ref() else {
                         return Err(SpecError::at(&at, key, "variants are [[variant]] tables"));
                     };
+                    // A spec's own variants replace those of the spec it extends.
+                    spec.variants.clear();
                     for item in items.iter() {
                         let t = table(item, &src, key)?;
                         let Some(Value::String(name)) = t.get("name").map(|n| src.json(n, "variant.name")).transpose()? else {
