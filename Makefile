@@ -7,7 +7,7 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 
-.PHONY: build test lint bench smoke table2 table3 table4 notebooks pyenv clean
+.PHONY: build test bench smoke table2 table3 table4 ablations ablations-smoke notebooks pyenv clean
 
 build:
 	$(CARGO) build --release --locked
@@ -35,8 +35,23 @@ smoke: build
 table3 table4: build
 	$(BIN) report $(RESULTS)/table2
 
+# The ablations of the notebooks: quick (tens of minutes) and smoke (CI) sizes.
+ablations: build
+	$(BIN) run experiments/ablation-alpha-quick.toml --results $(RESULTS) --jobs $(JOBS)
+	$(BIN) run experiments/ablation-offset-b-quick.toml --results $(RESULTS) --jobs $(JOBS)
+
+ablations-smoke: build
+	$(BIN) run experiments/ablation-alpha-smoke.toml --results $(RESULTS) --jobs $(JOBS)
+	$(BIN) run experiments/ablation-offset-b-smoke.toml --results $(RESULTS) --jobs $(JOBS)
+
+# Executes both notebooks headless against their experiment directories; NB_OUT set: the
+# executed copies go there, else the notebooks are updated in place (outputs included).
+ALPHA_RESULTS  ?= $(RESULTS)/ablation-alpha-quick
+OFFSET_RESULTS ?= $(RESULTS)/ablation-offset-b-quick
+NB_OUT ?=
 notebooks: pyenv
-	$(PY) analysis/run_notebooks.py --results $(RESULTS)
+	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_alpha.ipynb $(abspath $(ALPHA_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_alpha.ipynb)
+	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_offset_b.ipynb $(abspath $(OFFSET_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_offset_b.ipynb)
 
 # Python packages of the validation tests and the notebooks (pinned).
 pyenv: $(VENV)/.installed

@@ -1,0 +1,122 @@
+"""Reading auvtrack results with polars: finished runs, their configs and their episodes.
+
+Only what the harness wrote is read: each run directory's config.json (the resolved config),
+episodes.parquet (one row per training episode) and the DONE marker.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+
+import numpy as np
+import polars as pl
+
+THRESHOLD = -40.0
+WINDOW = 10
+
+
+def runs(results: str | pathlib.Path) -> pl.DataFrame:
+    """One row per finished run: id, variant, algorithm, p, seed, and the ablated settings."""
+    rows = []
+    for d in sorted(pathlib.Path(results).iterdir()):
+        if not (d / "DONE").exists():
+            continue
+        meta = json.loads((d / "config.json").read_text())
+        cfg = meta["config"]
+        alpha = cfg["replay"]["alpha"]
+        rows.append({
+            "run": d.name,
+            "variant": meta.get("variant") or "",
+            "algorithm": cfg["algorithm"],
+            "p": float(cfg["env"]["p"]),
+            "seed": int(cfg["seed"]),
+            "episodes": int(cfg["train"]["episodes"]),
+            "capacity": int(cfg["replay"]["capacity"]),
+            "offset_b": float(cfg["replay"]["offset_b"]),
+            "alpha_shape": alpha["shape"],
+            "alpha_end_episode": int(alpha["end_episode"]),
+        })
+    if not rows:
+        raise FileNotFoundError(f"no finished runs (with DONE) under {results}")
+    return pl.DataFrame(rows)
+
+
+def episodes(results: str | pathlib.Path, run_table: pl.DataFrame) -> pl.LazyFrame:
+    """Lazy scan of every finished run's episodes, joined to its config columns."""
+    paths = [str(pathlib.Path(results) / r / "episodes.parquet") for r in run_table["run"]]
+    lf = pl.scan_parquet(paths, include_file_paths="path")
+    lf = lf.with_columns(pl.col("path").str.split("/").list.get(-2).alias("run")).drop("path")
+    return lf.join(run_table.lazy(), on="run", how="inner").sort(["run", "episode"])
+
+
+def per_run_metrics(lf: pl.LazyFrame) -> pl.DataFrame:
+    """SPEC section 3 metrics per run: late-stage average reward and variance (second half of
+    the run), first 1-based episode whose trailing 10-episode mean of R_f reaches -40."""
+    trailing = pl.col("return_final").rolling_mean(WINDOW, min_samples=1).over("run")
+    with_trailing = lf.with_columns(trailing.alias("trailing_final"))
+    late = (
+        with_trailing.filter(pl.col("episode") >= pl.col("episodes") // 2)
+        .group_by("run")
+        .agg(pl.col("return").mean().alias("average_reward"), pl.col("return").var(ddof=0).alias("reward_variance"))
+    )
+    reached = (
+        with_trailing.filter(pl.col("trailing_final") >= THRESHOLD)
+        .group_by("run")
+        .agg((pl.col("episode").min() + 1).alias("episodes_to_40"))
+    )
+    keys = lf.select("run", "variant", "p", "seed", "offset_b").unique()
+    return keys.join(late, on="run", how="left").join(reached, on="run", how="left").sort("run").collect()
+
+
+def bootstrap_ci(values, reps: int = 10_000, confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean (resampling seeds, as rliable does per task)."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, v.size, size=(reps, v.size))].mean(axis=1)
+    tail = (1 - confidence) / 2
+    return (float(np.quantile(means, tail)), float(np.quantile(means, 1 - tail)))
+
+
+def summarise(metrics: pl.DataFrame, by: str) -> pl.DataFrame:
+    """Per value of `by`: mean and 95 % interval of the late average reward, and episodes to -40
+    over the seeds that reached it."""
+    rows = []
+    for key in sorted(metrics[by].unique().to_list()):
+        m = metrics.filter(pl.col(by) == key)
+        avg = m["average_reward"].to_list()
+        eps = [e for e in m["episodes_to_40"].to_list() if e is not None]
+        lo, hi = bootstrap_ci(avg)
+        elo, ehi = bootstrap_ci(eps)
+        rows.append({
+            by: key,
+            "seeds": m.height,
+            "average_reward": float(np.mean(avg)),
+            "average_reward_ci": f"[{lo:.2f}, {hi:.2f}]",
+            "reward_variance": float(np.mean(m["reward_variance"].to_list())),
+            "reached_-40": f"{len(eps)}/{m.height}",
+            "episodes_to_40": float(np.mean(eps)) if eps else float("nan"),
+            "episodes_to_40_ci": f"[{elo:.0f}, {ehi:.0f}]" if eps else "n/a",
+        })
+    return pl.DataFrame(rows)
+
+
+def curves(lf: pl.LazyFrame, by: str, column: str = "return") -> dict:
+    """Per value of `by`: episode index, mean across seeds of the trailing 10-episode mean of
+    `column`, and its 95 % bootstrap band."""
+    smooth = lf.with_columns(pl.col(column).rolling_mean(WINDOW, min_samples=1).over("run").alias("smooth")).collect()
+    out = {}
+    for key in sorted(smooth[by].unique().to_list()):
+        wide = (
+            smooth.filter(pl.col(by) == key)
+            .pivot(on="run", index="episode", values="smooth")
+            .sort("episode")
+        )
+        x = wide["episode"].to_numpy() + 1
+        y = wide.drop("episode").to_numpy()
+        rng = np.random.default_rng(0)
+        idx = rng.integers(0, y.shape[1], size=(500, y.shape[1]))
+        boot = np.stack([y[:, i].mean(axis=1) for i in idx])
+        out[key] = (x, y.mean(axis=1), np.quantile(boot, 0.025, axis=0), np.quantile(boot, 0.975, axis=0))
+    return out
