@@ -114,10 +114,19 @@ replay.alpha = { shape = "step", end_episode = 2 }
     let seeds: std::collections::BTreeSet<u64> = runs.iter().map(|r| r.config.seed).collect();
     assert_eq!(seeds, [3, 5].into_iter().collect());
     // A spec without [[variant]] keeps the variants of the spec it extends.
-    let grandchild = write(dir.path(), "grandchild.toml", "extends = \"child.toml\"\n[experiment]\nname = \"g\"\nseeds = 1\n");
+    let grandchild = write(
+        dir.path(),
+        "grandchild.toml",
+        "extends = \"child.toml\"\n[experiment]\nname = \"g\"\nseeds = 1\n",
+    );
     let g = expand(&Spec::load(&grandchild).unwrap()).unwrap();
     assert_eq!(g.len(), 2 * 2 * 3);
-    assert_eq!(g.iter().filter(|r| r.variant.as_deref() == Some("ramp")).count(), 6);
+    assert_eq!(
+        g.iter()
+            .filter(|r| r.variant.as_deref() == Some("ramp"))
+            .count(),
+        6
+    );
 }
 
 #[test]

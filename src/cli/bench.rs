@@ -23,6 +23,8 @@ enum Target {
     Update,
     /// Replay sampling and priority-update cost per sampler.
     Replay,
+    /// Size and cost of a paper-scale run's MCAP file (trajectories at the default cadence).
+    Record,
 }
 
 /// Arguments of `auvtrack bench`.
@@ -169,6 +171,76 @@ pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
     (out, secs * 1e6)
 }
 
+/// Writes the MCAP file of a run of `cfg` with synthetic episodes and real trajectories of the
+/// PD controller (every message a real run writes), returning (seconds, bytes, messages).
+pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
+    use crate::record::McapRecorder;
+    use crate::train::{EpisodeRecord, Recorder, TrajectorySource};
+    let dir = std::env::temp_dir().join(format!("auvtrack-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join("episodes.mcap");
+    // One real trajectory, recorded once, replayed for every recorded episode.
+    let mut env = TrackingEnv::new(cfg.env.clone());
+    let mut rng = stream(0, Stream::Environment);
+    let mut pd = Pd {
+        dt: cfg.env.dt,
+        ..cfg.eval.pd
+    };
+    let mut s = env.reset(Start::Train, 0.5, &mut rng);
+    let start: [f64; 2] = env.eta().into();
+    let mut steps = Vec::new();
+    while env.steps() < cfg.env.steps_per_episode {
+        let a = pd.act(&s, &mut rng);
+        let step = env.step(a, &mut rng);
+        steps.push(crate::train::StepRecord {
+            t: env.steps() - 1,
+            time: env.steps() as f64 * cfg.env.dt,
+            eta: env.eta().into(),
+            auv_position: env.auv_position().into(),
+            auv_velocity: env.auv_velocity().into(),
+            target_position: env.target_position().into(),
+            target_velocity: env.target_velocity().into(),
+            action: a,
+            reward: step.reward,
+        });
+        s = step.state;
+    }
+    let t = Instant::now();
+    let mut rec = McapRecorder::create(&path, cfg)?;
+    let (episodes, every) = (cfg.train.episodes, cfg.train.trajectory_every);
+    let mut messages = 0;
+    for e in 0..episodes {
+        let r = EpisodeRecord {
+            episode: e,
+            return_: -30.0,
+            return_final: -30.0,
+            kappa: 0.5,
+            ..Default::default()
+        };
+        rec.episode(&r)?;
+        messages += 1;
+        if every > 0 && (e % every == 0 || e + 1 == episodes) {
+            rec.trajectory(TrajectorySource::Training { episode: e }, start, &steps)?;
+            messages += 3 * steps.len();
+        }
+    }
+    for &p in &cfg.eval.p {
+        for e in 0..cfg.eval.episodes {
+            rec.trajectory(
+                TrajectorySource::Evaluation { p, episode: e },
+                start,
+                &steps,
+            )?;
+            messages += 3 * steps.len();
+        }
+    }
+    rec.finish()?;
+    let secs = t.elapsed().as_secs_f64();
+    let bytes = std::fs::metadata(&path)?.len();
+    std::fs::remove_dir_all(&dir)?;
+    Ok((secs, bytes, messages))
+}
+
 /// Runs `auvtrack bench`.
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let cfg = config_with(&args.overrides)?;
@@ -229,6 +301,30 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                     println!("  {:<9} sample+update {us:>7.2} us  ({:.2} % of one {update_us:.0} us learner update)", algo.name(), 100.0 * us / update_us);
                 }
                 println!("  alpha re-derivation {rederive:.0} us (at most once per episode)");
+            }
+        }
+        Target::Record => {
+            let runs: Vec<(f64, u64, usize)> = (0..reps.min(5))
+                .map(|_| record_cost(&cfg))
+                .collect::<anyhow::Result<_>>()?;
+            let mut secs: Vec<f64> = runs.iter().map(|r| r.0).collect();
+            secs.sort_by(f64::total_cmp);
+            let (median, bytes, messages) = (secs[secs.len() / 2], runs[0].1, runs[0].2);
+            let (rate, _, _) = updates_per_sec(&cfg, 5, 500);
+            let updates = (cfg.train.episodes * cfg.env.steps_per_episode)
+                .saturating_sub(cfg.train.learning_starts);
+            let train_secs = updates as f64 / rate;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "mcap_bytes": bytes, "messages": messages, "write_secs": median,
+                    "training_secs_estimate": train_secs, "share_of_run": median / train_secs })
+                );
+            } else {
+                println!(
+                    "record: {} episodes, trajectory every {} + {} evaluation episodes: {messages} messages, {:.1} MB, written in {median:.2} s (median of {}) = {:.2} % of the run's {train_secs:.0} s of updates",
+                    cfg.train.episodes, cfg.train.trajectory_every, cfg.eval.episodes * cfg.eval.p.len(), bytes as f64 / 1e6, secs.len(), 100.0 * median / train_secs
+                );
             }
         }
     }
