@@ -192,3 +192,56 @@ fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
     }
     assert_same_results(&clean, &killed);
 }
+
+#[test]
+fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("tiny.toml");
+    // A huge critic learning rate makes one cell's losses overflow to inf/NaN.
+    let diverging = SPEC.replace("seeds = 2", "seeds = 1")
+        + "\n[[variant]]\nname = \"sane\"\n[[variant]]\nname = \"wild\"\n\"agent.critic_optimizer.lr\" = 1e30\n";
+    std::fs::write(&spec, diverging).unwrap();
+    let results = dir.path().join("r");
+    let out = Command::new(bin())
+        .args([
+            "run",
+            spec.to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+            "--jobs",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("6 run, 0 skipped, 6 failed")
+            || stderr.contains("6 run, 0 skipped (already done), 6 failed"),
+        "{stderr}"
+    );
+    let dirs = run_dirs(&results);
+    let failed: Vec<_> = dirs.iter().filter(|d| d.join("FAILED").exists()).collect();
+    assert_eq!(failed.len(), 6);
+    for d in &failed {
+        assert!(!d.join("DONE").exists());
+        assert!(std::fs::read_to_string(d.join("FAILED"))
+            .unwrap()
+            .contains("diverged"));
+    }
+    // The plan says so, with the reason.
+    let plan = Command::new(bin())
+        .args([
+            "plan",
+            spec.to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&plan.stdout);
+    assert!(
+        text.contains("6 done") && text.contains("6 failed") && text.contains("diverged"),
+        "{text}"
+    );
+}
