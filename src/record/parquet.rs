@@ -8,7 +8,19 @@ use polars::prelude::*;
 
 use crate::train::{EpisodeRecord, EvalEpisode};
 
-fn write(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
+/// Polars parallelises with rayon. Called from a rayon worker (the runner runs one run per
+/// rayon task), its blocking waits would let that worker steal and train other runs before
+/// this write returns, so a finished run would wait for others to be sealed. A plain thread
+/// keeps the write on polars' own pool.
+fn write(path: &Path, df: DataFrame) -> anyhow::Result<()> {
+    std::thread::scope(|s| {
+        s.spawn(|| write_here(path, df))
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p))
+    })
+}
+
+fn write_here(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
     let tmp = path.with_extension("parquet.tmp");
     {
         let file =
