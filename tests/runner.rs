@@ -43,6 +43,20 @@ fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_auvtrack")
 }
 
+/// Runs `auvtrack COMMAND SPEC --results RESULTS ARGS...` and returns its output.
+fn auvtrack(command: &str, spec: &Path, results: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(bin())
+        .args([
+            command,
+            spec.to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+        ])
+        .args(args)
+        .output()
+        .unwrap()
+}
+
 fn sweep(spec: &Path, results: &Path, jobs: usize) {
     let status = Command::new(bin())
         .args([
@@ -107,15 +121,7 @@ fn results_are_byte_identical_with_one_or_two_workers() {
     sweep(&spec, &two, 2);
     assert_same_results(&one, &two);
     // A second call finds everything done and runs nothing.
-    let out = Command::new(bin())
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            two.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = auvtrack("run", &spec, &two, &[]);
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("0 run, 12 skipped"),
         "{}",
@@ -202,17 +208,7 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
         + "\n[[variant]]\nname = \"sane\"\n[[variant]]\nname = \"wild\"\n\"agent.critic_optimizer.lr\" = 1e30\n";
     std::fs::write(&spec, diverging).unwrap();
     let results = dir.path().join("r");
-    let out = Command::new(bin())
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            results.to_str().unwrap(),
-            "--jobs",
-            "2",
-        ])
-        .output()
-        .unwrap();
+    let out = auvtrack("run", &spec, &results, &["--jobs", "2"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
@@ -230,15 +226,7 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
             .contains("diverged"));
     }
     // The plan says so, with the reason.
-    let plan = Command::new(bin())
-        .args([
-            "plan",
-            spec.to_str().unwrap(),
-            "--results",
-            results.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let plan = auvtrack("plan", &spec, &results, &[]);
     let text = String::from_utf8_lossy(&plan.stdout);
     assert!(
         text.contains("6 done") && text.contains("6 failed") && text.contains("diverged"),

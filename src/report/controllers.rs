@@ -302,14 +302,7 @@ pub fn report(
              (mean over the episodes that settle), overshoot past zero, steady-state error = mean |x| over the last 50 samples.\n\n",
             base.eval.episodes
         );
-        let text = intro + &t.markdown();
-        crate::fsutil::write_atomic(&experiment_dir.join("table3.md"), text.as_bytes())?;
-        crate::fsutil::write_atomic(&experiment_dir.join("table3.csv"), t.csv().as_bytes())?;
-        crate::fsutil::write_atomic(
-            &experiment_dir.join("table3.tex"),
-            t.latex("Table 3").as_bytes(),
-        )?;
-        md += &text;
+        md += &t.write_all(experiment_dir, "table3", &intro, "Table 3")?;
         trajectories(experiment_dir, &static_groups, &base, 0.0, "figure7_static")?;
     }
 
@@ -390,15 +383,8 @@ pub fn report(
              population variance (\"mean square deviation\") over samples 50..200 of each episode, averaged over the episodes.\n\n",
             base.eval.episodes
         );
-        let text = intro + &t.markdown();
-        crate::fsutil::write_atomic(&experiment_dir.join("table4.md"), text.as_bytes())?;
-        crate::fsutil::write_atomic(&experiment_dir.join("table4.csv"), t.csv().as_bytes())?;
-        crate::fsutil::write_atomic(
-            &experiment_dir.join("table4.tex"),
-            t.latex("Table 4").as_bytes(),
-        )?;
         md += "\n";
-        md += &text;
+        md += &t.write_all(experiment_dir, "table4", &intro, "Table 4")?;
     }
     Ok(md)
 }

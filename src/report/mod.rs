@@ -305,20 +305,14 @@ pub fn report(experiment_dir: &Path, cfg: &ReportConfig) -> anyhow::Result<Strin
         .and_then(|n| n.to_str())
         .unwrap_or("experiment");
     let total: usize = cells.iter().map(|c| c.done).sum();
-    let mut md = format!(
+    let md = format!(
         "# Table 2: {name}\n\n{} finished runs in {} cells. Average reward and variance over the second half of each run \
          (episodes 1000..1999 of 2000); episodes to {} from the trailing {}-episode mean of R_f (1-based). \
          Across seeds: mean with a {:.0} % percentile-bootstrap interval ({} resamples) and the IQM. \
          (!) marks cells with failed or unfinished runs.\n\n",
         total, cells.len(), cfg.threshold, cfg.window, cfg.confidence * 100.0, cfg.bootstrap_reps
     );
-    md += &t.markdown();
-    write_atomic(&experiment_dir.join("table2.md"), md.as_bytes())?;
-    write_atomic(&experiment_dir.join("table2.csv"), t.csv().as_bytes())?;
-    write_atomic(
-        &experiment_dir.join("table2.tex"),
-        t.latex(&format!("Table 2 ({name})")).as_bytes(),
-    )?;
+    let md = t.write_all(experiment_dir, "table2", &md, &format!("Table 2 ({name})"))?;
     figures::learning_curves(experiment_dir, &runs, cfg).context("learning-curve figure")?;
     let controllers = controllers::report(experiment_dir, &runs, cfg).context("Tables 3 and 4")?;
     Ok(md + "\n" + &controllers)

@@ -30,6 +30,25 @@ pub fn pretty(v: Option<f64>, digits: usize) -> String {
 }
 
 impl Table {
+    /// Writes `stem.md` (with `intro` above the table), `stem.csv` and `stem.tex` into `dir`
+    /// (each atomically); returns the Markdown.
+    pub fn write_all(
+        &self,
+        dir: &std::path::Path,
+        stem: &str,
+        intro: &str,
+        caption: &str,
+    ) -> std::io::Result<String> {
+        let md = format!("{intro}{}", self.markdown());
+        crate::fsutil::write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())?;
+        crate::fsutil::write_atomic(&dir.join(format!("{stem}.csv")), self.csv().as_bytes())?;
+        crate::fsutil::write_atomic(
+            &dir.join(format!("{stem}.tex")),
+            self.latex(caption).as_bytes(),
+        )?;
+        Ok(md)
+    }
+
     /// GitHub Markdown.
     pub fn markdown(&self) -> String {
         let row = |cells: &[String]| {
