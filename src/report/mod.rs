@@ -14,7 +14,6 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::RunState;
-use crate::fsutil::write_atomic;
 use crate::replay::Algorithm;
 use crate::rng::RunRng;
 use metrics::{per_run, row, MetricSettings, RunMetrics};
