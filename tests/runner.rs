@@ -77,6 +77,7 @@ fn run_dirs(results: &Path) -> Vec<PathBuf> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(results.join("tiny"))
         .unwrap()
         .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
         .collect();
     dirs.sort();
     dirs
@@ -232,4 +233,45 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
         text.contains("6 done") && text.contains("6 failed") && text.contains("diverged"),
         "{text}"
     );
+}
+
+#[test]
+fn two_processes_on_one_results_directory_run_every_run_exactly_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("tiny.toml");
+    std::fs::write(&spec, SPEC).unwrap();
+    let results = dir.path().join("shared");
+    let spawn = || {
+        Command::new(bin())
+            .args([
+                "run",
+                spec.to_str().unwrap(),
+                "--results",
+                results.to_str().unwrap(),
+                "--jobs",
+                "1",
+            ])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let ran = |child: std::process::Child| -> usize {
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stderr).to_string();
+        let summary = text
+            .lines()
+            .find(|l| l.starts_with("summary:"))
+            .unwrap_or_else(|| panic!("{text}"));
+        summary.split_whitespace().nth(1).unwrap().parse().unwrap()
+    };
+    let total = ran(a) + ran(b);
+    assert_eq!(
+        total, 12,
+        "the two processes together ran {total} runs of 12"
+    );
+    let clean = dir.path().join("clean");
+    sweep(&spec, &clean, 2);
+    assert_same_results(&clean, &results);
 }

@@ -254,8 +254,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     );
     let summary = run_all(&runs, &spec.name, &opts, stop_flag()).context("the sweep stopped")?;
     eprintln!(
-        "summary: {} run, {} skipped (already done), {} failed, {} interrupted",
-        summary.ran, summary.skipped, summary.failed, summary.interrupted
+        "summary: {} run, {} skipped (already done), {} failed, {} interrupted, {} run by another process",
+        summary.ran, summary.skipped, summary.failed, summary.interrupted, summary.elsewhere
     );
     Ok(if summary.failed > 0 {
         ExitCode::from(1)

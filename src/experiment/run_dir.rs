@@ -40,6 +40,15 @@ impl RunState {
     }
 }
 
+/// An exclusive claim on a run while one process runs it: an OS file lock on
+/// `<run-id>.claim` beside the run directory (holding the owner's host, pid and start time for
+/// people). The lock goes when the claim is dropped or the owner dies (a crash, `kill -9`, a
+/// node lost), so a dead owner's claim is taken over by the next process that asks.
+#[derive(Debug)]
+pub struct Claim {
+    _file: fs::File,
+}
+
 /// The contents of DONE: each file's SHA-256.
 #[derive(Debug, Serialize, Deserialize)]
 struct DoneMarker {
@@ -129,6 +138,35 @@ impl RunDir {
         }
         let text = serde_json::to_string_pretty(&DoneMarker { files: hashes }).expect("serialises");
         write_atomic(&self.file(DONE), text.as_bytes())
+    }
+
+    /// Claims the run for this process; None if another live process holds it.
+    pub fn try_claim(&self) -> io::Result<Option<Claim>> {
+        use std::io::Write;
+        let path = self.path.with_extension("claim");
+        let mut file = fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)?;
+        match file.try_lock() {
+            Ok(()) => {
+                let host = fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+                let since = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs());
+                file.set_len(0)?;
+                writeln!(
+                    file,
+                    "host {} pid {} since {since}",
+                    host.trim(),
+                    std::process::id()
+                )?;
+                Ok(Some(Claim { _file: file }))
+            }
+            Err(fs::TryLockError::WouldBlock) => Ok(None),
+            Err(fs::TryLockError::Error(e)) => Err(e),
+        }
     }
 
     /// Records a failure and its reason.

@@ -58,6 +58,8 @@ pub struct Summary {
     pub failed: usize,
     /// Runs stopped by Ctrl-C (left partial, redone next time).
     pub interrupted: usize,
+    /// Runs another process was running (or finished meanwhile).
+    pub elsewhere: usize,
 }
 
 /// The code that produced a run: crate version, git commit and the build's CPU features.
@@ -229,6 +231,7 @@ pub fn run_all(
     let done_runs = AtomicUsize::new(0);
     let failed = AtomicUsize::new(0);
     let interrupted = AtomicUsize::new(0);
+    let elsewhere = AtomicUsize::new(0);
     let plain = PlainProgress {
         last: Mutex::new(Instant::now()),
         interval: opts.interval,
@@ -245,6 +248,20 @@ pub fn run_all(
                 return;
             }
             let dir = RunDir::new(&opts.experiment_dir, &run.id);
+            // Several processes may share the results directory: one claim per run, and a
+            // run that another process finished while this one waited is not redone.
+            let _claim = match dir.try_claim() {
+                Ok(Some(claim)) if dir.state() != RunState::Done => claim,
+                Ok(_) => {
+                    elsewhere.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                Err(e) => {
+                    failed.fetch_add(1, Ordering::Relaxed);
+                    multi.suspend(|| eprintln!("run {}: cannot claim it: {e}", run.id));
+                    return;
+                }
+            };
             let bar = multi.add(ProgressBar::new(run.config.train.episodes as u64));
             bar.set_style(
                 ProgressStyle::with_template("  {prefix:<32} ep {pos:>5}/{len} {msg}")
@@ -320,6 +337,7 @@ pub fn run_all(
         skipped,
         failed: failed.into_inner(),
         interrupted: interrupted.into_inner(),
+        elsewhere: elsewhere.into_inner(),
     })
 }
 
