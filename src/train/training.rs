@@ -176,7 +176,7 @@ pub fn train(
 
 /// Every `every`-th episode and the last one carry a step trajectory.
 fn records_trajectory(episode: usize, episodes: usize, every: usize) -> bool {
-    every > 0 && (episode % every == 0 || episode + 1 == episodes)
+    every > 0 && (episode.is_multiple_of(every) || episode + 1 == episodes)
 }
 
 /// The step just taken, as recorded in a trajectory.
