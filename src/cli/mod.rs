@@ -5,6 +5,7 @@ mod eval;
 mod experiment;
 mod inspect;
 mod report;
+mod submit;
 mod train;
 
 use std::process::ExitCode;
@@ -37,6 +38,8 @@ enum Command {
     Report(report::ReportArgs),
     /// Print a run's MCAP channels, message counts and time span.
     Inspect(inspect::InspectArgs),
+    /// Submit a sweep to Slurm as a job array (one shard per task) plus a report job.
+    Submit(submit::SubmitArgs),
 }
 
 /// A usage error: a bad flag value or config key (exit code 2).
@@ -79,5 +82,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(args) => experiment::run(args),
         Command::Report(args) => report::run(args),
         Command::Inspect(args) => inspect::run(args),
+        Command::Submit(args) => submit::run(args),
     }
 }
