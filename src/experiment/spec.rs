@@ -425,7 +425,8 @@ impl Spec {
         Ok(spec)
     }
 
-    /// Every planned run must also pass the range checks: see [`crate::experiment::expand`].
+    /// Where the setting responsible for `key` was written: the last of `chosen` that sets the
+    /// key, a table containing it, or a key inside it.
     pub fn location_of(&self, key: &str, chosen: &[&Setting]) -> Option<Location> {
         chosen
             .iter()
