@@ -227,8 +227,10 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
     let cfg = runs.first().map(|r| r.config.clone()).unwrap_or_default();
     let (rate, flops, _) = super::bench::updates_per_sec(&cfg, 3, 300);
     let flops_per_sec = rate * flops;
-    // Environment steps, replay and recording add about 10 % to the learner updates.
-    let secs = 1.1 * pending_cost / flops_per_sec / args.jobs.max(1) as f64;
+    // Environment steps, acting, replay, recording and evaluation add about 30 % to the
+    // learner updates (measured: a paper-scale run trains at ~570 updates/s where `bench
+    // update` gives ~730), and two workers share the caches and the memory bus.
+    let secs = 1.3 * pending_cost / flops_per_sec / args.jobs.max(1) as f64;
     println!(
         "estimate: {} for the runs not done with {} worker(s) (bench update here: {rate:.0} updates/s at {:.1} MFLOP/update)",
         fmt_duration(secs), args.jobs, flops / 1e6
