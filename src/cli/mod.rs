@@ -28,13 +28,13 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Train one run and print one line per episode.
     Train(train::TrainArgs),
-    /// Measure speed: environment steps, learner updates, replay sampling.
+    /// Measure speed: environment steps, learner updates, replay sampling, MCAP recording.
     Bench(bench::BenchArgs),
     /// List an experiment's runs, their state and the estimated time.
     Plan(experiment::PlanArgs),
     /// Run an experiment's runs in parallel, skipping those already done.
     Run(experiment::RunArgs),
-    /// Aggregate an experiment directory into Table 2 (md, csv, tex) and its figures.
+    /// Aggregate an experiment directory into Tables 2-4 (md, csv, tex) and the figures.
     Report(report::ReportArgs),
     /// Print a run's MCAP channels, message counts and time span.
     Inspect(inspect::InspectArgs),

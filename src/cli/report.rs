@@ -1,4 +1,4 @@
-//! `auvtrack report`: Table 2 (and the learning-curve figure) of an experiment directory.
+//! `auvtrack report`: Tables 2-4 and the figures of an experiment directory.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
