@@ -15,6 +15,18 @@ THRESHOLD = -40.0
 WINDOW = 10
 
 
+def schedule_label(alpha: dict) -> str:
+    """A name for an alpha schedule, from the recorded config (not from the variant's name)."""
+    shape, a, b = alpha["shape"], alpha["start"], alpha["end"]
+    if shape == "constant":
+        return f"constant {b:g}"
+    if shape == "linear":
+        return f"linear {a:g}->{b:g}, episodes {alpha['begin_episode']}-{alpha['end_episode']}"
+    if shape == "step":
+        return f"step {a:g}->{b:g} at episode {alpha['end_episode']}"
+    return f"exponential {a:g}->{b:g}, tau {alpha['time_constant']:g}"
+
+
 def runs(results: str | pathlib.Path) -> pl.DataFrame:
     """One row per finished run: id, variant, algorithm, p, seed, and the ablated settings."""
     rows = []
@@ -35,6 +47,7 @@ def runs(results: str | pathlib.Path) -> pl.DataFrame:
             "offset_b": float(cfg["replay"]["offset_b"]),
             "alpha_shape": alpha["shape"],
             "alpha_end_episode": int(alpha["end_episode"]),
+            "schedule": schedule_label(alpha),
         })
     if not rows:
         raise FileNotFoundError(f"no finished runs (with DONE) under {results}")
@@ -64,7 +77,7 @@ def per_run_metrics(lf: pl.LazyFrame) -> pl.DataFrame:
         .group_by("run")
         .agg((pl.col("episode").min() + 1).alias("episodes_to_40"))
     )
-    keys = lf.select("run", "variant", "p", "seed", "offset_b").unique()
+    keys = lf.select("run", "variant", "schedule", "p", "seed", "offset_b").unique()
     return keys.join(late, on="run", how="left").join(reached, on="run", how="left").sort("run").collect()
 
 
