@@ -93,36 +93,19 @@ fn pd_row_has_its_spec_scale_on_the_static_test() {
 
 #[test]
 fn evaluations_are_deterministic_per_seed() {
-    let a = eval_json(&[
-        "--controller",
-        "random",
-        "--p",
-        "0.5",
-        "--episodes",
-        "5",
-        "--seed",
-        "3",
-    ]);
-    let b = eval_json(&[
-        "--controller",
-        "random",
-        "--p",
-        "0.5",
-        "--episodes",
-        "5",
-        "--seed",
-        "3",
-    ]);
-    let c = eval_json(&[
-        "--controller",
-        "random",
-        "--p",
-        "0.5",
-        "--episodes",
-        "5",
-        "--seed",
-        "4",
-    ]);
+    let with_seed = |seed: &str| {
+        eval_json(&[
+            "--controller",
+            "random",
+            "--p",
+            "0.5",
+            "--episodes",
+            "5",
+            "--seed",
+            seed,
+        ])
+    };
+    let (a, b, c) = (with_seed("3"), with_seed("3"), with_seed("4"));
     assert_eq!(a, b);
     assert_ne!(a["return_mean"], c["return_mean"]);
 }

@@ -57,6 +57,22 @@ fn auvtrack(command: &str, spec: &Path, results: &Path, args: &[&str]) -> std::p
         .unwrap()
 }
 
+/// Starts `auvtrack run SPEC --results RESULTS --jobs JOBS` in the background.
+fn spawn_sweep(spec: &Path, results: &Path, jobs: &str, stderr: Stdio) -> std::process::Child {
+    Command::new(bin())
+        .args([
+            "run",
+            spec.to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+            "--jobs",
+            jobs,
+        ])
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
+
 fn sweep(spec: &Path, results: &Path, jobs: usize) {
     let status = Command::new(bin())
         .args([
@@ -138,18 +154,7 @@ fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
     let (clean, killed) = (dir.path().join("clean"), dir.path().join("killed"));
     sweep(&spec, &clean, 2);
 
-    let mut child = Command::new(bin())
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            killed.to_str().unwrap(),
-            "--jobs",
-            "2",
-        ])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_sweep(&spec, &killed, "2", Stdio::null());
     // Wait until some runs are sealed, then kill at a pseudo-random moment after that.
     let t0 = Instant::now();
     let done = |d: &Path| -> usize {
@@ -241,21 +246,10 @@ fn two_processes_on_one_results_directory_run_every_run_exactly_once() {
     let spec = dir.path().join("tiny.toml");
     std::fs::write(&spec, SPEC).unwrap();
     let results = dir.path().join("shared");
-    let spawn = || {
-        Command::new(bin())
-            .args([
-                "run",
-                spec.to_str().unwrap(),
-                "--results",
-                results.to_str().unwrap(),
-                "--jobs",
-                "1",
-            ])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
-    let (a, b) = (spawn(), spawn());
+    let (a, b) = (
+        spawn_sweep(&spec, &results, "1", Stdio::piped()),
+        spawn_sweep(&spec, &results, "1", Stdio::piped()),
+    );
     let ran = |child: std::process::Child| -> usize {
         let out = child.wait_with_output().unwrap();
         assert!(out.status.success());
