@@ -21,7 +21,7 @@ args = parser.parse_args()
 path = pathlib.Path(args.notebook)
 nb = nbformat.read(path, as_version=4)
 os.environ["AUVTRACK_RESULTS"] = str(pathlib.Path(args.results).resolve())
-os.environ.setdefault("MPLBACKEND", "Agg")
+
 client = NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}})
 client.execute()
 out = pathlib.Path(args.output) if args.output else path
