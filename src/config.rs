@@ -148,6 +148,14 @@ pub fn parse_value(text: &str) -> Value {
 }
 
 impl Config {
+    /// The PD controller of the evaluations, differentiating at this environment's step.
+    pub fn pd(&self) -> Pd {
+        Pd {
+            dt: self.env.dt,
+            ..self.eval.pd
+        }
+    }
+
     /// The config as a JSON tree (keys in declaration order).
     pub fn to_value(&self) -> Value {
         serde_json::to_value(self).expect("a config always serialises")

@@ -10,7 +10,7 @@ use rand::RngExt;
 use super::config_with;
 use crate::agent::{Batch, Ddpg};
 use crate::config::Config;
-use crate::env::{Pd, Policy, Start, TrackingEnv};
+use crate::env::{Policy, Start, TrackingEnv};
 use crate::fpmode::FlushDenormals;
 use crate::replay::{Adaptive, Algorithm, Sampler};
 use crate::rng::{stream, Stream};
@@ -63,10 +63,7 @@ pub fn env_steps_per_sec(cfg: &Config, reps: usize) -> (f64, Vec<f64>) {
     const STEPS: usize = 2_000_000;
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut rng = stream(0, Stream::Environment);
-    let mut pd = Pd {
-        dt: cfg.env.dt,
-        ..cfg.eval.pd
-    };
+    let mut pd = cfg.pd();
     let (secs, all) = median_secs(reps, || {
         let mut s = env.reset(Start::Train, 0.5, &mut rng);
         let mut acc = 0.0;
@@ -182,10 +179,7 @@ pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
     // One real trajectory, recorded once, replayed for every recorded episode.
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut rng = stream(0, Stream::Environment);
-    let mut pd = Pd {
-        dt: cfg.env.dt,
-        ..cfg.eval.pd
-    };
+    let mut pd = cfg.pd();
     let mut s = env.reset(Start::Train, 0.5, &mut rng);
     let start: [f64; 2] = env.eta().into();
     let mut steps = Vec::new();

@@ -64,7 +64,7 @@ fn controller(name: &str, cfg: &crate::config::Config) -> Result<Box<dyn Policy>
         return Ok(Box::new(actor));
     }
     match name {
-        "pd" => Ok(Box::new(crate::env::Pd { dt: cfg.env.dt, ..cfg.eval.pd })),
+        "pd" => Ok(Box::new(cfg.pd())),
         "zero" => Ok(Box::new(ZeroPolicy)),
         "random" => Ok(Box::new(RandomPolicy)),
         other => Err(UsageError(format!(

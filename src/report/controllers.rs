@@ -13,7 +13,7 @@ use super::table::{pretty, raw, Table};
 use super::ReportConfig;
 use crate::agent::load_actor;
 use crate::config::Config;
-use crate::env::{Pd, Policy, Start};
+use crate::env::{Policy, Start};
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 use crate::rng::RunRng;
@@ -120,10 +120,7 @@ fn median_seed(seeds: &[Evaluated]) -> &Evaluated {
 }
 
 fn pd_report(cfg: &Config, p: f64) -> anyhow::Result<ControllerReport> {
-    let mut pd = Pd {
-        dt: cfg.env.dt,
-        ..cfg.eval.pd
-    };
+    let mut pd = cfg.pd();
     let opts = EvalOptions {
         p,
         episodes: cfg.eval.episodes,
@@ -423,10 +420,7 @@ fn trajectories(
             e.z,
         ));
     }
-    let mut pd = Pd {
-        dt: base.env.dt,
-        ..base.eval.pd
-    };
+    let mut pd = base.pd();
     let e = one(&mut pd, base, 0)?;
     lines.push(("PD".into(), plotters::style::RGBColor(90, 90, 90), e.y, e.z));
     let panel = |title: String, axis: usize| Panel {
