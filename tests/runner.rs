@@ -57,6 +57,14 @@ fn auvtrack(command: &str, spec: &Path, results: &Path, args: &[&str]) -> std::p
         .unwrap()
 }
 
+/// A temporary directory holding `tiny.toml` with `text`.
+fn tiny_spec(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("tiny.toml");
+    std::fs::write(&spec, text).unwrap();
+    (dir, spec)
+}
+
 /// Starts `auvtrack run SPEC --results RESULTS --jobs JOBS` in the background.
 fn spawn_sweep(spec: &Path, results: &Path, jobs: &str, stderr: Stdio) -> std::process::Child {
     Command::new(bin())
@@ -130,9 +138,7 @@ fn assert_same_results(a: &Path, b: &Path) {
 
 #[test]
 fn results_are_byte_identical_with_one_or_two_workers() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("tiny.toml");
-    std::fs::write(&spec, SPEC).unwrap();
+    let (dir, spec) = tiny_spec(SPEC);
     let (one, two) = (dir.path().join("one"), dir.path().join("two"));
     sweep(&spec, &one, 1);
     sweep(&spec, &two, 2);
@@ -148,9 +154,7 @@ fn results_are_byte_identical_with_one_or_two_workers() {
 
 #[test]
 fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("tiny.toml");
-    std::fs::write(&spec, SPEC).unwrap();
+    let (dir, spec) = tiny_spec(SPEC);
     let (clean, killed) = (dir.path().join("clean"), dir.path().join("killed"));
     sweep(&spec, &clean, 2);
 
@@ -207,12 +211,10 @@ fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
 
 #[test]
 fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("tiny.toml");
     // A huge critic learning rate makes one cell's losses overflow to inf/NaN.
     let diverging = SPEC.replace("seeds = 2", "seeds = 1")
         + "\n[[variant]]\nname = \"sane\"\n[[variant]]\nname = \"wild\"\n\"agent.critic_optimizer.lr\" = 1e30\n";
-    std::fs::write(&spec, diverging).unwrap();
+    let (dir, spec) = tiny_spec(&diverging);
     let results = dir.path().join("r");
     let out = auvtrack("run", &spec, &results, &["--jobs", "2"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -242,9 +244,7 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
 
 #[test]
 fn two_processes_on_one_results_directory_run_every_run_exactly_once() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("tiny.toml");
-    std::fs::write(&spec, SPEC).unwrap();
+    let (dir, spec) = tiny_spec(SPEC);
     let results = dir.path().join("shared");
     let (a, b) = (
         spawn_sweep(&spec, &results, "1", Stdio::piped()),
