@@ -139,3 +139,90 @@ fn bad_settings_exit_2_and_name_the_key() {
     ]);
     assert_eq!(code, Some(0));
 }
+
+/// One tiny trained run (16-unit nets, 6 episodes of 50 steps) in a temporary results tree.
+fn tiny_trained_run() -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("one.toml");
+    std::fs::write(
+        &spec,
+        r#"
+[experiment]
+name = "one"
+seeds = 1
+[grid]
+algorithm = ["ddpg"]
+[env]
+steps_per_episode = 50
+[agent]
+actor_hidden = [16, 16]
+critic_state_hidden = [16]
+critic_action_hidden = [16]
+critic_joint_hidden = [16]
+batch_size = 16
+[replay]
+capacity = 1000
+[train]
+episodes = 6
+learning_starts = 100
+[eval]
+episodes = 1
+p = [0.0]
+"#,
+    )
+    .unwrap();
+    let results = dir.path().join("results");
+    let (code, _, err) = auvtrack(&[
+        "run",
+        spec.to_str().unwrap(),
+        "--results",
+        results.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let run = std::fs::read_dir(results.join("one"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.join("DONE").exists())
+        .expect("a sealed run");
+    (dir, run)
+}
+
+#[test]
+fn policy_field_of_a_trained_run() {
+    let (_dir, run) = tiny_trained_run();
+    let (code, out, err) = auvtrack(&["policy", run.to_str().unwrap(), "--points", "5", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 25);
+    let offsets: Vec<f64> = points
+        .iter()
+        .map(|p| p["eta"][0].as_f64().unwrap())
+        .collect();
+    assert_eq!(offsets[0], -1.0);
+    assert_eq!(offsets[24], 1.0);
+    assert_eq!(points[12]["eta"], serde_json::json!([0.0, 0.0]));
+    for p in points {
+        for a in p["action"].as_array().unwrap() {
+            assert!(a.as_f64().unwrap().abs() <= 1.0);
+        }
+    }
+    let s = &v["summary"];
+    assert_eq!(s["points"], 25);
+    for key in ["saturated", "towards_target", "positive_q"] {
+        let f = s[key].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&f), "{key} = {f}");
+    }
+    // The trained actor evaluates too, in the environment it was trained in.
+    let ctrl = format!("run:{}", run.display());
+    let report = eval_json(&["--controller", &ctrl, "--episodes", "2"]);
+    assert_eq!(report["episodes"], 2);
+
+    let (code, _, err) = auvtrack(&["policy", run.to_str().unwrap(), "--points", "4"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--points 4"), "{err}");
+    std::fs::remove_file(run.join("critic.f32")).unwrap();
+    let (code, _, err) = auvtrack(&["policy", run.to_str().unwrap()]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("critic.f32"), "{err}");
+}

@@ -4,7 +4,7 @@ use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
-use super::{actor_net, Actor, Ddpg};
+use super::{actor_net, Actor, AgentConfig, Critic, Ddpg};
 
 /// File name of the actor's parameters in a run directory.
 pub const ACTOR_FILE: &str = "actor.f32";
@@ -23,9 +23,7 @@ pub enum WeightsError {
         source: io::Error,
     },
     /// The file holds another number of parameters than the configured shape needs.
-    #[error(
-        "{path} holds {found} parameters, but agent.actor_hidden = {hidden:?} needs {expected}"
-    )]
+    #[error("{path} holds {found} parameters, but {shape} needs {expected}")]
     Shape {
         /// The file.
         path: PathBuf,
@@ -33,8 +31,8 @@ pub enum WeightsError {
         found: usize,
         /// Parameters the shape needs.
         expected: usize,
-        /// The configured hidden widths.
-        hidden: Vec<usize>,
+        /// The configured shape, as config keys.
+        shape: String,
     },
 }
 
@@ -53,26 +51,46 @@ pub fn save_weights(dir: &Path, agent: &Ddpg<f32>) -> io::Result<()> {
     Ok(())
 }
 
-/// Reads the actor of hidden widths `hidden` saved in `dir`.
-pub fn load_actor(dir: &Path, hidden: &[usize]) -> Result<Actor<f32>, WeightsError> {
-    let path = dir.join(ACTOR_FILE);
+/// Reads `expected` little-endian f32 parameters from `path`; `shape` names the config keys
+/// that fixed the count, for the error.
+fn read_params(path: PathBuf, expected: usize, shape: String) -> Result<Vec<f32>, WeightsError> {
     let bytes = fs::read(&path).map_err(|source| WeightsError::Io {
         path: path.clone(),
         source,
     })?;
-    let net = actor_net(hidden);
-    let expected = net.num_params();
     if bytes.len() != 4 * expected {
         return Err(WeightsError::Shape {
             path,
             found: bytes.len() / 4,
             expected,
-            hidden: hidden.to_vec(),
+            shape,
         });
     }
-    let params = bytes
+    Ok(bytes
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+        .collect())
+}
+
+/// Reads the actor of hidden widths `hidden` saved in `dir`.
+pub fn load_actor(dir: &Path, hidden: &[usize]) -> Result<Actor<f32>, WeightsError> {
+    let net = actor_net(hidden);
+    let shape = format!("agent.actor_hidden = {hidden:?}");
+    let params = read_params(dir.join(ACTOR_FILE), net.num_params(), shape)?;
     Ok(Actor::new(net, params))
+}
+
+/// Reads the critic of `cfg`'s shape saved in `dir`: its layers and parameters.
+pub fn load_critic(dir: &Path, cfg: &AgentConfig) -> Result<(Critic, Vec<f32>), WeightsError> {
+    let critic = Critic::new(
+        &cfg.critic_state_hidden,
+        &cfg.critic_action_hidden,
+        &cfg.critic_joint_hidden,
+    );
+    let shape = format!(
+        "agent.critic_state_hidden = {:?}, agent.critic_action_hidden = {:?}, agent.critic_joint_hidden = {:?}",
+        cfg.critic_state_hidden, cfg.critic_action_hidden, cfg.critic_joint_hidden
+    );
+    let params = read_params(dir.join(CRITIC_FILE), critic.num_params(), shape)?;
+    Ok((critic, params))
 }

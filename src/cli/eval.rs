@@ -40,12 +40,12 @@ pub struct EvalArgs {
     json: bool,
 }
 
-/// The config of a trained run (`run:RESULTS_DIR/RUN_ID`) from its config.json.
-fn run_config(dir: &std::path::Path) -> Result<crate::config::Config, UsageError> {
+/// The config of a trained run (`RESULTS_DIR/RUN_ID`) from its config.json.
+pub(super) fn run_config(dir: &std::path::Path) -> Result<crate::config::Config, UsageError> {
     let path = dir.join("config.json");
     let text = std::fs::read_to_string(&path).map_err(|e| {
         UsageError(format!(
-            "--controller run:{}: cannot read {}: {e}",
+            "{}: cannot read {}: {e} (is this a run directory?)",
             dir.display(),
             path.display()
         ))

@@ -4,6 +4,7 @@ mod bench;
 mod eval;
 mod experiment;
 mod inspect;
+mod policy;
 mod report;
 mod submit;
 mod train;
@@ -38,6 +39,8 @@ enum Command {
     Report(report::ReportArgs),
     /// Print a run's MCAP channels, message counts and time span.
     Inspect(inspect::InspectArgs),
+    /// Show a trained run's policy field: action, Q and dQ/da with the AUV at rest at offsets.
+    Policy(policy::PolicyArgs),
     /// Submit a sweep to Slurm as a job array (one shard per task) plus a report job.
     Submit(submit::SubmitArgs),
 }
@@ -82,6 +85,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(args) => experiment::run(args),
         Command::Report(args) => report::run(args),
         Command::Inspect(args) => inspect::run(args),
+        Command::Policy(args) => policy::run(args),
         Command::Submit(args) => submit::run(args),
     }
 }
