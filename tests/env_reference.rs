@@ -251,3 +251,59 @@ fn kappa_ramps_over_episodes() {
     assert_eq!(cfg.kappa(200), 0.5);
     assert_eq!(cfg.kappa(5000), 0.5);
 }
+
+/// Discounted return (gamma 0.99, the learner's) of one noiseless episode at kappa 0.5 from a
+/// static offset `d` on the sway axis.
+fn discounted_from_offset(d: f64, policy: &mut dyn Policy) -> f64 {
+    let cfg = EnvConfig {
+        eval_start: [d, 0.0],
+        ..noiseless()
+    };
+    let mut env = TrackingEnv::new(cfg.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut s = env.reset(Start::Test, 0.5, &mut rng);
+    let (mut total, mut discount) = (0.0, 1.0);
+    for _ in 0..cfg.steps_per_episode {
+        let step = env.step(policy.act(&s, &mut rng), &mut rng);
+        total += discount * step.reward;
+        discount *= 0.99;
+        s = step.state;
+    }
+    total
+}
+
+/// The SPEC reward charges movement by distance (rho2 |d eta| / dt, not squared) and position by
+/// its square, so closing a small offset costs more than holding it: the learner's objective
+/// itself leaves a steady-state error of a few centimetres (why Table 3's learned actors do not
+/// settle into the 2 % band). Checked against PD controllers of every stiffness from a tenth of
+/// the SPEC gains to the SPEC gains.
+#[test]
+fn holding_a_small_offset_beats_closing_it_under_the_spec_reward() {
+    let best_close = |d: f64| {
+        [0.1, 0.2, 0.3, 0.5, 0.7, 1.0]
+            .iter()
+            .map(|&g| {
+                let mut pd = Pd {
+                    kp: 2.0 * g,
+                    kd: 1.25 * g.sqrt(),
+                    ..Pd::default()
+                };
+                discounted_from_offset(d, &mut pd)
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    for d in [0.01, 0.02, 0.03] {
+        let (hold, close) = (discounted_from_offset(d, &mut ZeroPolicy), best_close(d));
+        assert!(
+            hold > close,
+            "offset {d} m: holding {hold:.4} should beat closing {close:.4}"
+        );
+    }
+    for d in [0.1, 0.2] {
+        let (hold, close) = (discounted_from_offset(d, &mut ZeroPolicy), best_close(d));
+        assert!(
+            close > hold,
+            "offset {d} m: closing {close:.4} should beat holding {hold:.4}"
+        );
+    }
+}
