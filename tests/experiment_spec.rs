@@ -2,9 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use auvtrack::experiment::plan::run_id;
+use auvtrack::experiment::plan::{canonical_json, run_id};
 use auvtrack::experiment::{expand, Spec, SpecError};
 use auvtrack::replay::Algorithm;
+use sha2::Digest;
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -158,6 +159,22 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let mut other_seed = ra[0].config.clone();
     other_seed.seed = 1;
     assert_ne!(run_id(&other_seed), ra[0].id);
+
+    // An option added later leaves the id of a config that does not use it as it was before
+    // the option existed: the hash of the config without that key.
+    let cfg = &ra[0].config;
+    assert!(!cfg.agent.twin_critics);
+    let mut before = cfg.to_value();
+    before["agent"]
+        .as_object_mut()
+        .unwrap()
+        .remove("twin_critics");
+    let digest = sha2::Sha256::digest(canonical_json(&before).as_bytes());
+    let hex: String = digest.iter().take(6).map(|b| format!("{b:02x}")).collect();
+    assert_eq!(run_id(cfg), hex);
+    let mut twin = cfg.clone();
+    twin.agent.twin_critics = true;
+    assert_ne!(run_id(&twin), run_id(cfg));
 }
 
 fn assert_error(e: &SpecError, line: usize, key: &str, allowed: &str) {

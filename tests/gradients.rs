@@ -166,3 +166,122 @@ fn dq_da_matches_finite_differences() {
         }
     }
 }
+
+/// y = r + gamma min over the target critics of Q'(s', mu'(s')) (one critic, or two with
+/// `agent.twin_critics`).
+fn td_targets(target: &Ddpg<f64>, b: &Batch<f64>) -> Vec<f64> {
+    let (critic, tp) = target.critic();
+    let actor_t = target.actor();
+    let n = b.len();
+    let mut ab = actor_t.net.buffers::<f64>(n);
+    actor_t
+        .net
+        .forward(&actor_t.params, &[&b.next_states], &mut ab);
+    let mut cb = critic.buffers::<f64>(n);
+    let mut q_next = |p: &[f64]| {
+        critic.forward(p, &b.next_states, ab.output(), &mut cb);
+        cb.q().to_vec()
+    };
+    let mut best = q_next(tp);
+    if let Some((_, twin_target)) = target.twin_critic() {
+        for (q, q2) in best.iter_mut().zip(q_next(twin_target)) {
+            *q = q.min(q2);
+        }
+    }
+    (0..n)
+        .map(|i| b.rewards[i] + target.config().gamma * best[i])
+        .collect()
+}
+
+/// mean w (y - Q_p(s, a))^2 for critic parameters `p`.
+fn loss_at(agent: &Ddpg<f64>, p: &[f64], y: &[f64], b: &Batch<f64>, w: &[f64]) -> f64 {
+    let (critic, _) = agent.critic();
+    let mut cb = critic.buffers::<f64>(b.len());
+    critic.forward(p, &b.states, &b.actions, &mut cb);
+    (0..b.len())
+        .map(|i| w[i] * (y[i] - cb.q()[i]).powi(2))
+        .sum::<f64>()
+        / b.len() as f64
+}
+
+#[test]
+fn twin_critics_learn_from_the_smaller_target_with_exact_gradients() {
+    let cfg = AgentConfig {
+        twin_critics: true,
+        ..small_config(vec![4], vec![3], vec![6])
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut agent = Ddpg::<f64>::new(cfg.clone(), &mut rng);
+    let batch = random_batch(cfg.batch_size, &mut rng);
+    let weights: Vec<f64> = (0..cfg.batch_size)
+        .map(|_| rng.random_range(0.2..1.0))
+        .collect();
+    let reference = agent.clone();
+    let y = td_targets(&reference, &batch);
+    // The first target critic's values alone.
+    let single = {
+        let (critic, tp) = reference.critic();
+        let actor_t = reference.actor();
+        let mut ab = actor_t.net.buffers::<f64>(batch.len());
+        actor_t
+            .net
+            .forward(&actor_t.params, &[&batch.next_states], &mut ab);
+        let mut cb = critic.buffers::<f64>(batch.len());
+        critic.forward(tp, &batch.next_states, ab.output(), &mut cb);
+        (0..batch.len())
+            .map(|i| batch.rewards[i] + cfg.gamma * cb.q()[i])
+            .collect::<Vec<_>>()
+    };
+    assert!(y.iter().zip(&single).all(|(a, b)| a <= b));
+    assert!(
+        y.iter().zip(&single).any(|(a, b)| a < b),
+        "the twin never lowered a target; the test would not see it"
+    );
+
+    let td: Vec<f64> = agent.update(&batch, Some(&weights)).td_errors.to_vec();
+    let (critic, p) = reference.critic();
+    let mut cb = critic.buffers::<f64>(batch.len());
+    critic.forward(p, &batch.states, &batch.actions, &mut cb);
+    for i in 0..batch.len() {
+        assert_close("td", i, td[i], y[i] - cb.q()[i]);
+    }
+
+    let (twin_params, _) = reference.twin_critic().unwrap();
+    let checks = [
+        ("critic", p.to_vec(), agent.gradients().1.to_vec()),
+        (
+            "twin",
+            twin_params.to_vec(),
+            agent.twin_gradients().unwrap().to_vec(),
+        ),
+    ];
+    for (what, params, grads) in checks {
+        assert!(grads.iter().any(|g| g.abs() > 1e-4));
+        let mut probe = params.clone();
+        for (i, &g) in grads.iter().enumerate() {
+            probe[i] = params[i] + H;
+            let up = loss_at(&reference, &probe, &y, &batch, &weights);
+            probe[i] = params[i] - H;
+            let down = loss_at(&reference, &probe, &y, &batch, &weights);
+            probe[i] = params[i];
+            assert_close(what, i, g, (up - down) / (2.0 * H));
+        }
+    }
+}
+
+#[test]
+fn without_twin_critics_the_learner_draws_what_it_always_drew() {
+    let cfg = small_config(vec![4], vec![3], vec![6]);
+    let one = Ddpg::<f64>::new(cfg.clone(), &mut ChaCha8Rng::seed_from_u64(5));
+    let two = Ddpg::<f64>::new(
+        AgentConfig {
+            twin_critics: true,
+            ..cfg
+        },
+        &mut ChaCha8Rng::seed_from_u64(5),
+    );
+    assert_eq!(one.actor().params, two.actor().params);
+    assert_eq!(one.critic().1, two.critic().1);
+    assert!(one.twin_critic().is_none());
+    assert_ne!(two.twin_critic().unwrap().0, two.critic().1);
+}

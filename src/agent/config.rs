@@ -32,6 +32,9 @@ pub struct AgentConfig {
     pub reward_scale: f64,
     /// Output layers start in U(-limit, limit).
     pub output_init_limit: f64,
+    /// Clipped double Q-learning (TD3's twin critics): a second critic, and TD targets from
+    /// the smaller target value. Not the paper's learner; off by default.
+    pub twin_critics: bool,
 }
 
 impl Default for AgentConfig {
@@ -49,6 +52,7 @@ impl Default for AgentConfig {
             exploration_std: 0.1,
             reward_scale: 0.01,
             output_init_limit: 3e-3,
+            twin_critics: false,
         }
     }
 }

@@ -66,10 +66,23 @@ pub struct Ddpg<T: Real = f32> {
     critic_target: Vec<T>,
     critic_grads: Vec<T>,
     critic_opt: Adam<T>,
+    twin: Option<TwinCritic<T>>,
     actor_buf: MlpBuffers<T>,
     critic_buf: CriticBuffers<T>,
     td: Vec<T>,
     dq_da: Vec<T>,
+}
+
+/// The second critic of clipped double Q-learning (Fujimoto et al. 2018, TD3): same shape,
+/// its own initialisation, target and optimiser. The TD target takes the smaller of the two
+/// target critics' values; the actor follows the first critic only.
+#[derive(Debug, Clone)]
+struct TwinCritic<T> {
+    params: Vec<T>,
+    target: Vec<T>,
+    grads: Vec<T>,
+    opt: Adam<T>,
+    td: Vec<T>,
 }
 
 impl<T: Real> Ddpg<T> {
@@ -91,7 +104,20 @@ impl<T: Real> Ddpg<T> {
         };
         let actor_params = init(net.layers.iter().collect(), net.num_params(), rng);
         let critic_params = init(critic.layers().collect(), critic.num_params(), rng);
-        Self::from_params(cfg, net, actor_params, critic, critic_params)
+        // Drawn last, so that a learner without the twin draws exactly what it always drew.
+        let twin = cfg.twin_critics.then(|| {
+            let params = init(critic.layers().collect(), critic.num_params(), rng);
+            TwinCritic {
+                target: params.clone(),
+                grads: vec![T::zero(); params.len()],
+                opt: Adam::new(cfg.critic_optimizer, params.len()),
+                td: vec![T::zero(); cfg.batch_size],
+                params,
+            }
+        });
+        let mut agent = Self::from_params(cfg, net, actor_params, critic, critic_params);
+        agent.twin = twin;
+        agent
     }
 
     fn from_params(
@@ -115,6 +141,7 @@ impl<T: Real> Ddpg<T> {
             critic_opt: Adam::new(cfg.critic_optimizer, nc),
             critic_params,
             critic,
+            twin: None,
             td: vec![T::zero(); b],
             dq_da: vec![T::zero(); ACTION_DIM * b],
             cfg,
@@ -168,6 +195,27 @@ impl<T: Real> Ddpg<T> {
         {
             *td = r + gamma * q_next;
         }
+        if let Some(twin) = &mut self.twin {
+            // y = r + gamma min(Q'_1, Q'_2)(s', mu'(s')); the twin keeps y until its own step.
+            self.critic.forward(
+                &twin.target,
+                &batch.next_states,
+                next_actions,
+                &mut self.critic_buf,
+            );
+            for ((y, y_twin), (&r, &q_next)) in self
+                .td
+                .iter_mut()
+                .zip(twin.td.iter_mut())
+                .zip(batch.rewards.iter().zip(self.critic_buf.q()))
+            {
+                let candidate = r + gamma * q_next;
+                if candidate < *y {
+                    *y = candidate;
+                }
+                *y_twin = *y;
+            }
+        }
         self.critic.forward(
             &self.critic_params,
             &batch.states,
@@ -204,6 +252,37 @@ impl<T: Real> Ddpg<T> {
             &self.critic_grads,
             Some((&mut self.critic_target, tau)),
         );
+        if let Some(twin) = &mut self.twin {
+            self.critic.forward(
+                &twin.params,
+                &batch.states,
+                &batch.actions,
+                &mut self.critic_buf,
+            );
+            twin.td
+                .iter_mut()
+                .zip(self.critic_buf.q())
+                .for_each(|(y, &q)| *y -= q);
+            for (i, (dq, &delta)) in self
+                .critic_buf
+                .q_grad_mut()
+                .iter_mut()
+                .zip(&twin.td)
+                .enumerate()
+            {
+                let w = weights.map_or(T::one(), |w| w[i]);
+                *dq = -two_over_n * w * delta;
+            }
+            self.critic.backward_params(
+                &twin.params,
+                &batch.states,
+                &batch.actions,
+                &mut self.critic_buf,
+                &mut twin.grads,
+            );
+            twin.opt
+                .step(&mut twin.params, &twin.grads, Some((&mut twin.target, tau)));
+        }
 
         // Actor: ascend mean Q(s, mu(s)) through dQ/da.
         net.forward(&self.actor.params, &[&batch.states], &mut self.actor_buf);
@@ -264,6 +343,16 @@ impl<T: Real> Ddpg<T> {
         (&self.critic, &self.critic_params)
     }
 
+    /// The second critic's parameters and target, with `agent.twin_critics`.
+    pub fn twin_critic(&self) -> Option<(&[T], &[T])> {
+        self.twin.as_ref().map(|t| (&t.params[..], &t.target[..]))
+    }
+
+    /// The second critic's gradients of the last update, with `agent.twin_critics`.
+    pub fn twin_gradients(&self) -> Option<&[T]> {
+        self.twin.as_ref().map(|t| &t.grads[..])
+    }
+
     /// The gradients of the last update: (actor, critic).
     pub fn gradients(&self) -> (&[T], &[T]) {
         (&self.actor_grads, &self.critic_grads)
@@ -280,6 +369,7 @@ impl<T: Real> Ddpg<T> {
             .params
             .iter()
             .chain(&self.critic_params)
+            .chain(self.twin.iter().flat_map(|t| &t.params))
             .all(|v| v.is_finite())
     }
 }
@@ -297,7 +387,8 @@ pub fn update_flops(cfg: &AgentConfig) -> f64 {
     let actor_inner = actor - net.layers[0].macs();
     let (critic_fwd, critic_params_bwd, critic_action_bwd) = critic.macs_per_sample();
     // Critic step: target actor and critic forward, critic forward, backward to every parameter.
-    let critic_step = actor + 2 * critic_fwd + critic_params_bwd;
+    let critics = 1 + usize::from(cfg.twin_critics);
+    let critic_step = actor + critics * (2 * critic_fwd + critic_params_bwd);
     // Actor step: actor forward, critic forward, backward to the action, actor backward.
     let actor_step = actor + critic_fwd + critic_action_bwd + actor + actor_inner;
     2.0 * (critic_step + actor_step) as f64 * cfg.batch_size as f64
