@@ -29,6 +29,22 @@ fn repo_spec(name: &str) -> PathBuf {
 }
 
 #[test]
+fn every_committed_spec_loads_and_expands() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let spec = Spec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            let runs = expand(&spec).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!runs.is_empty(), "{}", path.display());
+            seen += 1;
+        }
+    }
+    assert!(seen >= 10, "only {seen} specs under {}", dir.display());
+}
+
+#[test]
 fn table2_and_smoke_expand_to_the_paper_grid() {
     let spec = Spec::load(&repo_spec("table2.toml")).unwrap();
     let runs = expand(&spec).unwrap();

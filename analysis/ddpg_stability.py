@@ -1,0 +1,98 @@
+"""Summarise a DDPG stability probe (experiments/ddpg-stability.toml) as Markdown tables.
+
+    .venv/bin/python analysis/ddpg_stability.py results/ddpg-stability [path/to/auvtrack]
+
+Per run: the first episode whose trailing 10-episode mean of R_f reaches -40, the mean R_f of the
+last 10 episodes and the median of the last 100, and what `auvtrack policy` finds in the final
+actor and critic (share of saturated action components, share of offset axes pushed towards
+the target, share of rest states where Q > 0, and the span of Q over them). Per variant: the same over seeds.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import polars as pl
+
+import auvtrack_results as ar
+
+
+def field_summary(binary: str, run_dir: pathlib.Path) -> dict:
+    out = subprocess.run([binary, "policy", str(run_dir), "--json"], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout)["summary"]
+
+
+def per_run(results: pathlib.Path, binary: str) -> pl.DataFrame:
+    table = ar.runs(results)
+    lf = ar.episodes(results, table)
+    df = lf.with_columns(
+        pl.col("return_final").rolling_mean(ar.WINDOW, min_samples=1).over("run").alias("trailing")
+    ).collect()
+    rows = []
+    for (run,), g in df.group_by(["run"], maintain_order=True):
+        trailing, rf = g["trailing"].to_numpy(), g["return_final"].to_numpy()
+        hit = np.nonzero(trailing >= ar.THRESHOLD)[0]
+        field = field_summary(binary, results / run)
+        rows.append({
+            "variant": g["variant"][0],
+            "seed": int(g["seed"][0]),
+            "to_40": int(hit[0]) + 1 if hit.size else None,
+            "last10": float(rf[-10:].mean()),
+            "median_last100": float(np.median(rf[-100:])),
+            "saturated": field["saturated"],
+            "towards": field["towards_target"],
+            "q_positive": field["positive_q"],
+            "q_max": field["q_range"][1],
+            # A critic whose Q is the same at every state gives the actor no gradient.
+            "q_span": field["q_range"][1] - field["q_range"][0],
+        })
+    return pl.DataFrame(rows).sort(["variant", "seed"])
+
+
+def per_variant(runs: pl.DataFrame) -> pl.DataFrame:
+    return (
+        runs.group_by("variant", maintain_order=True)
+        .agg(
+            pl.len().alias("seeds"),
+            pl.col("to_40").is_not_null().sum().alias("reached"),
+            pl.col("to_40").drop_nulls().sort().alias("episodes_to_40"),
+            pl.col("last10").median().alias("median_last10"),
+            pl.col("median_last100").median(),
+            pl.col("towards").mean(),
+            (pl.col("q_positive") > 0.5).sum().alias("runs_mostly_q_positive"),
+            (pl.col("q_span") < 1e-3).sum().alias("runs_constant_q"),
+        )
+        .sort("variant")
+    )
+
+
+def markdown(df: pl.DataFrame) -> str:
+    def cell(v):
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.2f}" if abs(v) < 10 else f"{v:.0f}"
+        if isinstance(v, (list, pl.Series)):
+            return ", ".join(str(x) for x in v) or "-"
+        return str(v)
+
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.iter_rows()]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    results = pathlib.Path(sys.argv[1])
+    binary = sys.argv[2] if len(sys.argv) > 2 else "target/release/auvtrack"
+    runs = per_run(results, binary)
+    print("## Per variant\n")
+    print(markdown(per_variant(runs)))
+    print("\n## Per run\n")
+    print(markdown(runs))
+
+
+if __name__ == "__main__":
+    main()
