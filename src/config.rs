@@ -22,6 +22,10 @@ pub struct TrainConfig {
     pub updates_per_step: usize,
     /// Record the step trajectory of every N-th training episode (and of the last); 0: none.
     pub trajectory_every: usize,
+    /// Price every sampled transition's reward at the current episode's kappa, from the reward
+    /// terms stored with it, instead of keeping the reward of the kappa it was collected at.
+    /// Not in the paper; off by default.
+    pub relabel_kappa: bool,
 }
 
 impl Default for TrainConfig {
@@ -31,6 +35,7 @@ impl Default for TrainConfig {
             learning_starts: 1000,
             updates_per_step: 1,
             trajectory_every: 100,
+            relabel_kappa: false,
         }
     }
 }

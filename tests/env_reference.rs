@@ -307,3 +307,24 @@ fn holding_a_small_offset_beats_closing_it_under_the_spec_reward() {
         );
     }
 }
+
+#[test]
+fn each_steps_terms_price_its_reward_at_its_kappa() {
+    let cfg = EnvConfig::default();
+    let mut env = TrackingEnv::new(cfg.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut s = env.reset(Start::Train, 0.3, &mut rng);
+    let mut pd = Pd::default();
+    for _ in 0..cfg.steps_per_episode {
+        let step = env.step(pd.act(&s, &mut rng), &mut rng);
+        assert_eq!(
+            cfg.episode_return(&step.terms, 0.3).to_bits(),
+            step.reward.to_bits()
+        );
+        let t = step.terms;
+        let at_half =
+            -(0.5 * cfg.rho1 * t.position) - 0.5 * (cfg.rho2 * t.speed + cfg.rho3 * t.action);
+        assert!((cfg.episode_return(&t, 0.5) - at_half).abs() < 1e-12);
+        s = step.state;
+    }
+}

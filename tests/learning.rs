@@ -53,3 +53,41 @@ fn ddpg_learns_to_track_a_static_target_reproducibly() {
         "same seed, different returns"
     );
 }
+
+fn tiny(overrides: &[&str]) -> Config {
+    let mut cfg = Config::default();
+    let mut all: Vec<String> = [
+        "env.steps_per_episode=50",
+        "train.episodes=8",
+        "train.learning_starts=100",
+        "agent.actor_hidden=[16, 16]",
+        "agent.critic_state_hidden=[16]",
+        "agent.critic_action_hidden=[16]",
+        "agent.critic_joint_hidden=[16]",
+        "agent.batch_size=16",
+        "replay.capacity=1000",
+    ]
+    .map(String::from)
+    .to_vec();
+    all.extend(overrides.iter().map(|s| s.to_string()));
+    cfg.apply_overrides(&all).unwrap();
+    cfg
+}
+
+#[test]
+fn relabelling_at_the_current_kappa_changes_nothing_when_kappa_is_constant() {
+    // kappa 0.5 from the first episode: the priced reward equals the stored one bit for bit,
+    // so a slot mix-up would show as a different curve.
+    let constant = ["env.kappa_ramp_episodes=0"];
+    let plain = curve(&tiny(&constant));
+    let relabelled = curve(&tiny(&[constant[0], "train.relabel_kappa=true"]));
+    assert!(plain
+        .iter()
+        .zip(&relabelled)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+    // With a ramp over the run, older transitions are repriced and the run changes.
+    let ramp = ["env.kappa_ramp_episodes=8"];
+    let plain = curve(&tiny(&ramp));
+    let relabelled = curve(&tiny(&[ramp[0], "train.relabel_kappa=true"]));
+    assert_ne!(plain, relabelled);
+}

@@ -30,6 +30,9 @@ pub struct Step {
     pub state: State,
     /// The unscaled reward r_t.
     pub reward: f64,
+    /// This step's reward terms (|eta|^2, speed, |a|^2), to price r_t at another kappa with
+    /// [`EnvConfig::episode_return`](super::EnvConfig::episode_return).
+    pub terms: EpisodeSums,
     /// True after the last step of the episode (a time limit, never a terminal state).
     pub truncated: bool,
 }
@@ -180,6 +183,11 @@ impl TrackingEnv {
         Step {
             state: self.state,
             reward,
+            terms: EpisodeSums {
+                position,
+                speed,
+                action: energy,
+            },
             truncated: self.t >= cfg.steps_per_episode,
         }
     }

@@ -61,7 +61,10 @@ pub fn canonical_json(v: &Value) -> String {
 /// Keys added after run ids were first made, with the default that reproduces what every run
 /// did before they existed. At that default a key is left out of the id, so an old run keeps
 /// its id (and a sweep resumes over it); config.json still records it.
-const KEYS_ADDED_LATER: &[(&str, &str, bool)] = &[("agent", "twin_critics", false)];
+const KEYS_ADDED_LATER: &[(&str, &str, bool)] = &[
+    ("agent", "twin_critics", false),
+    ("train", "relabel_kappa", false),
+];
 
 /// The run id of a config: the first 12 hex digits of SHA-256 of its canonical JSON, without
 /// the [`KEYS_ADDED_LATER`] that are at their default.

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::record::{EpisodeRecord, Level, Recorder, StepRecord, TrajectorySource};
 use crate::agent::{Batch, Ddpg};
 use crate::config::Config;
-use crate::env::{Policy, RandomPolicy, Start, TrackingEnv};
+use crate::env::{EpisodeSums, Policy, RandomPolicy, Start, TrackingEnv};
 use crate::fpmode::FlushDenormals;
 use crate::replay::ReplayBuffer;
 use crate::rng::{stream, Stream};
@@ -83,6 +83,15 @@ pub fn train(
     let mut env_steps = 0usize;
     let mut updates = 0usize;
     let mut trajectory = Vec::new();
+    // The reward terms of every buffer slot, for `train.relabel_kappa`.
+    let mut slot_terms = vec![
+        EpisodeSums::default();
+        if t.relabel_kappa {
+            cfg.replay.capacity
+        } else {
+            0
+        }
+    ];
 
     // 2: for each episode
     for episode in 0..t.episodes {
@@ -111,6 +120,9 @@ pub fn train(
             let step = env.step(action, &mut env_rng);
             // 8: store (s_t, a_t, r_t, s_{t+1}); the learner sees the scaled reward
             let slot = buffer.push(&state, action, a.reward_scale * step.reward, &step.state);
+            if t.relabel_kappa {
+                slot_terms[slot] = step.terms;
+            }
             sampler.on_insert(slot, buffer.len());
             // 11-15: sample by P(j), update critic and actor, soft-update both targets
             if learning {
@@ -118,6 +130,13 @@ pub fn train(
                     let weighted =
                         sampler.sample(buffer.len(), &mut replay_rng, &mut indices, &mut weights);
                     buffer.gather(&indices, &mut batch);
+                    if t.relabel_kappa {
+                        // r_j priced at this episode's kappa, as if collected now.
+                        for (r, &j) in batch.rewards.iter_mut().zip(&indices) {
+                            let reward = cfg.env.episode_return(&slot_terms[j], kappa);
+                            *r = (a.reward_scale * reward) as f32;
+                        }
+                    }
                     let out = agent.update(&batch, weighted.then_some(&weights[..]));
                     if !out.critic_loss.is_finite() {
                         let what = format!("critic loss {} at update {updates}", out.critic_loss);
