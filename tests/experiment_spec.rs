@@ -179,18 +179,20 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     // An option added later leaves the id of a config that does not use it as it was before
     // the option existed: the hash of the config without that key.
     let cfg = &ra[0].config;
-    assert!(!cfg.agent.twin_critics);
+    assert!(!cfg.agent.twin_critics && !cfg.train.relabel_kappa);
     let mut before = cfg.to_value();
-    before["agent"]
-        .as_object_mut()
-        .unwrap()
-        .remove("twin_critics");
+    for (table, key) in [("agent", "twin_critics"), ("train", "relabel_kappa")] {
+        before[table].as_object_mut().unwrap().remove(key);
+    }
     let digest = sha2::Sha256::digest(canonical_json(&before).as_bytes());
     let hex: String = digest.iter().take(6).map(|b| format!("{b:02x}")).collect();
     assert_eq!(run_id(cfg), hex);
     let mut twin = cfg.clone();
     twin.agent.twin_critics = true;
     assert_ne!(run_id(&twin), run_id(cfg));
+    let mut relabel = cfg.clone();
+    relabel.train.relabel_kappa = true;
+    assert_ne!(run_id(&relabel), run_id(cfg));
 }
 
 fn assert_error(e: &SpecError, line: usize, key: &str, allowed: &str) {
