@@ -1,11 +1,13 @@
-"""Summarise a DDPG stability probe (experiments/ddpg-stability.toml) as Markdown tables.
+"""Summarise a learner-stability probe (experiments/ddpg-stability.toml,
+experiments/curriculum-samplers.toml) as Markdown tables.
 
     .venv/bin/python analysis/ddpg_stability.py results/ddpg-stability [path/to/auvtrack]
 
 Per run: the first episode whose trailing 10-episode mean of R_f reaches -40, the mean R_f of the
 last 10 episodes and the median of the last 100, and what `auvtrack policy` finds in the final
 actor and critic (share of saturated action components, share of offset axes pushed towards
-the target, share of rest states where Q > 0, and the span of Q over them). Per variant: the same over seeds.
+the target, share of rest states where Q > 0, and the span of Q over them). Per algorithm and
+variant: the same over seeds.
 """
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ def per_run(results: pathlib.Path, binary: str) -> pl.DataFrame:
         hit = np.nonzero(trailing >= ar.THRESHOLD)[0]
         field = field_summary(binary, results / run)
         rows.append({
+            "algorithm": g["algorithm"][0],
             "variant": g["variant"][0],
             "seed": int(g["seed"][0]),
             "to_40": int(hit[0]) + 1 if hit.size else None,
@@ -49,12 +52,12 @@ def per_run(results: pathlib.Path, binary: str) -> pl.DataFrame:
             # A critic whose Q is the same at every state gives the actor no gradient.
             "q_span": field["q_range"][1] - field["q_range"][0],
         })
-    return pl.DataFrame(rows).sort(["variant", "seed"])
+    return pl.DataFrame(rows).sort(["algorithm", "variant", "seed"])
 
 
 def per_variant(runs: pl.DataFrame) -> pl.DataFrame:
     return (
-        runs.group_by("variant", maintain_order=True)
+        runs.group_by(["algorithm", "variant"], maintain_order=True)
         .agg(
             pl.len().alias("seeds"),
             pl.col("to_40").is_not_null().sum().alias("reached"),
@@ -65,7 +68,7 @@ def per_variant(runs: pl.DataFrame) -> pl.DataFrame:
             (pl.col("q_positive") > 0.5).sum().alias("runs_mostly_q_positive"),
             (pl.col("q_span") < 1e-3).sum().alias("runs_constant_q"),
         )
-        .sort("variant")
+        .sort(["algorithm", "variant"])
     )
 
 
