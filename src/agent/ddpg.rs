@@ -62,10 +62,7 @@ pub struct Ddpg<T: Real = f32> {
     actor_grads: Vec<T>,
     actor_opt: Adam<T>,
     critic: Critic,
-    critic_params: Vec<T>,
-    critic_target: Vec<T>,
-    critic_grads: Vec<T>,
-    critic_opt: Adam<T>,
+    q: CriticWeights<T>,
     twin: Option<TwinCritic<T>>,
     actor_buf: MlpBuffers<T>,
     critic_buf: CriticBuffers<T>,
@@ -73,16 +70,68 @@ pub struct Ddpg<T: Real = f32> {
     dq_da: Vec<T>,
 }
 
+/// One critic's parameters with their target copy, gradients and optimiser (the layers are
+/// shared: [`Ddpg`] holds one [`Critic`] for every set of weights).
+#[derive(Debug, Clone)]
+struct CriticWeights<T> {
+    params: Vec<T>,
+    target: Vec<T>,
+    grads: Vec<T>,
+    opt: Adam<T>,
+}
+
 /// The second critic of clipped double Q-learning (Fujimoto et al. 2018, TD3): same shape,
 /// its own initialisation, target and optimiser. The TD target takes the smaller of the two
 /// target critics' values; the actor follows the first critic only.
 #[derive(Debug, Clone)]
 struct TwinCritic<T> {
-    params: Vec<T>,
-    target: Vec<T>,
-    grads: Vec<T>,
-    opt: Adam<T>,
+    q: CriticWeights<T>,
     td: Vec<T>,
+}
+
+impl<T: Real> CriticWeights<T> {
+    /// Weights `params`, their target a copy, optimised with `opt`.
+    fn new(params: Vec<T>, opt: crate::nn::AdamConfig) -> Self {
+        Self {
+            target: params.clone(),
+            grads: vec![T::zero(); params.len()],
+            opt: Adam::new(opt, params.len()),
+            params,
+        }
+    }
+
+    /// One descent step on mean w (y - Q(s, a))^2 with a soft update of the target. `td` holds
+    /// y on entry and the TD errors y - Q(s, a) on return; the result is sum w delta^2.
+    #[allow(clippy::too_many_arguments)]
+    fn regress(
+        &mut self,
+        critic: &Critic,
+        buf: &mut CriticBuffers<T>,
+        batch: &Batch<T>,
+        weights: Option<&[T]>,
+        td: &mut [T],
+        tau: f64,
+    ) -> f64 {
+        critic.forward(&self.params, &batch.states, &batch.actions, buf);
+        td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
+        let mut loss = 0.0;
+        let two_over_n = T::of_f64(2.0) * T::of_f64(1.0 / td.len() as f64);
+        for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
+            let w = weights.map_or(T::one(), |w| w[i]);
+            loss += (w * delta * delta).as_f64();
+            *dq = -two_over_n * w * delta;
+        }
+        critic.backward_params(
+            &self.params,
+            &batch.states,
+            &batch.actions,
+            buf,
+            &mut self.grads,
+        );
+        self.opt
+            .step(&mut self.params, &self.grads, Some((&mut self.target, tau)));
+        loss
+    }
 }
 
 impl<T: Real> Ddpg<T> {
@@ -105,15 +154,12 @@ impl<T: Real> Ddpg<T> {
         let actor_params = init(net.layers.iter().collect(), net.num_params(), rng);
         let critic_params = init(critic.layers().collect(), critic.num_params(), rng);
         // Drawn last, so that a learner without the twin draws exactly what it always drew.
-        let twin = cfg.twin_critics.then(|| {
-            let params = init(critic.layers().collect(), critic.num_params(), rng);
-            TwinCritic {
-                target: params.clone(),
-                grads: vec![T::zero(); params.len()],
-                opt: Adam::new(cfg.critic_optimizer, params.len()),
-                td: vec![T::zero(); cfg.batch_size],
-                params,
-            }
+        let twin = cfg.twin_critics.then(|| TwinCritic {
+            q: CriticWeights::new(
+                init(critic.layers().collect(), critic.num_params(), rng),
+                cfg.critic_optimizer,
+            ),
+            td: vec![T::zero(); cfg.batch_size],
         });
         let mut agent = Self::from_params(cfg, net, actor_params, critic, critic_params);
         agent.twin = twin;
@@ -128,7 +174,7 @@ impl<T: Real> Ddpg<T> {
         critic_params: Vec<T>,
     ) -> Self {
         let b = cfg.batch_size;
-        let (na, nc) = (actor_params.len(), critic_params.len());
+        let na = actor_params.len();
         Self {
             actor_buf: net.buffers(b),
             critic_buf: critic.buffers(b),
@@ -136,10 +182,7 @@ impl<T: Real> Ddpg<T> {
             actor_grads: vec![T::zero(); na],
             actor_opt: Adam::new(cfg.actor_optimizer, na),
             actor: Actor::new(net, actor_params),
-            critic_target: critic_params.clone(),
-            critic_grads: vec![T::zero(); nc],
-            critic_opt: Adam::new(cfg.critic_optimizer, nc),
-            critic_params,
+            q: CriticWeights::new(critic_params, cfg.critic_optimizer),
             critic,
             twin: None,
             td: vec![T::zero(); b],
@@ -183,7 +226,7 @@ impl<T: Real> Ddpg<T> {
         );
         let next_actions = self.actor_buf.output();
         self.critic.forward(
-            &self.critic_target,
+            &self.q.target,
             &batch.next_states,
             next_actions,
             &mut self.critic_buf,
@@ -198,7 +241,7 @@ impl<T: Real> Ddpg<T> {
         if let Some(twin) = &mut self.twin {
             // y = r + gamma min(Q'_1, Q'_2)(s', mu'(s')); the twin keeps y until its own step.
             self.critic.forward(
-                &twin.target,
+                &twin.q.target,
                 &batch.next_states,
                 next_actions,
                 &mut self.critic_buf,
@@ -216,78 +259,20 @@ impl<T: Real> Ddpg<T> {
                 *y_twin = *y;
             }
         }
-        self.critic.forward(
-            &self.critic_params,
-            &batch.states,
-            &batch.actions,
-            &mut self.critic_buf,
-        );
-        self.td
-            .iter_mut()
-            .zip(self.critic_buf.q())
-            .for_each(|(td, &q)| *td -= q);
-        let mut critic_loss = 0.0;
-        let two_over_n = T::of_f64(2.0) * inv_n;
-        for (i, (dq, &delta)) in self
-            .critic_buf
-            .q_grad_mut()
-            .iter_mut()
-            .zip(&self.td)
-            .enumerate()
-        {
-            let w = weights.map_or(T::one(), |w| w[i]);
-            critic_loss += (w * delta * delta).as_f64();
-            *dq = -two_over_n * w * delta;
-        }
-        self.critic.backward_params(
-            &self.critic_params,
-            &batch.states,
-            &batch.actions,
-            &mut self.critic_buf,
-            &mut self.critic_grads,
-        );
         let tau = self.cfg.tau;
-        self.critic_opt.step(
-            &mut self.critic_params,
-            &self.critic_grads,
-            Some((&mut self.critic_target, tau)),
-        );
+        let (critic, buf) = (&self.critic, &mut self.critic_buf);
+        let critic_loss = self
+            .q
+            .regress(critic, buf, batch, weights, &mut self.td, tau);
         if let Some(twin) = &mut self.twin {
-            self.critic.forward(
-                &twin.params,
-                &batch.states,
-                &batch.actions,
-                &mut self.critic_buf,
-            );
-            twin.td
-                .iter_mut()
-                .zip(self.critic_buf.q())
-                .for_each(|(y, &q)| *y -= q);
-            for (i, (dq, &delta)) in self
-                .critic_buf
-                .q_grad_mut()
-                .iter_mut()
-                .zip(&twin.td)
-                .enumerate()
-            {
-                let w = weights.map_or(T::one(), |w| w[i]);
-                *dq = -two_over_n * w * delta;
-            }
-            self.critic.backward_params(
-                &twin.params,
-                &batch.states,
-                &batch.actions,
-                &mut self.critic_buf,
-                &mut twin.grads,
-            );
-            twin.opt
-                .step(&mut twin.params, &twin.grads, Some((&mut twin.target, tau)));
+            twin.q
+                .regress(critic, buf, batch, weights, &mut twin.td, tau);
         }
 
         // Actor: ascend mean Q(s, mu(s)) through dQ/da.
         net.forward(&self.actor.params, &[&batch.states], &mut self.actor_buf);
         self.critic.forward(
-            &self.critic_params,
+            &self.q.params,
             &batch.states,
             self.actor_buf.output(),
             &mut self.critic_buf,
@@ -299,7 +284,7 @@ impl<T: Real> Ddpg<T> {
             .for_each(|g| *g = -inv_n);
         let pi = self.actor_buf.output();
         self.critic.backward_action(
-            &self.critic_params,
+            &self.q.params,
             &batch.states,
             pi,
             &mut self.critic_buf,
@@ -340,27 +325,29 @@ impl<T: Real> Ddpg<T> {
 
     /// The critic's layers and parameters.
     pub fn critic(&self) -> (&Critic, &[T]) {
-        (&self.critic, &self.critic_params)
+        (&self.critic, &self.q.params)
     }
 
     /// The second critic's parameters and target, with `agent.twin_critics`.
     pub fn twin_critic(&self) -> Option<(&[T], &[T])> {
-        self.twin.as_ref().map(|t| (&t.params[..], &t.target[..]))
+        self.twin
+            .as_ref()
+            .map(|t| (&t.q.params[..], &t.q.target[..]))
     }
 
     /// The second critic's gradients of the last update, with `agent.twin_critics`.
     pub fn twin_gradients(&self) -> Option<&[T]> {
-        self.twin.as_ref().map(|t| &t.grads[..])
+        self.twin.as_ref().map(|t| &t.q.grads[..])
     }
 
     /// The gradients of the last update: (actor, critic).
     pub fn gradients(&self) -> (&[T], &[T]) {
-        (&self.actor_grads, &self.critic_grads)
+        (&self.actor_grads, &self.q.grads)
     }
 
     /// Mutable access to both parameter vectors, for gradient checks: (actor, critic).
     pub fn params_mut(&mut self) -> (&mut [T], &mut [T]) {
-        (&mut self.actor.params, &mut self.critic_params)
+        (&mut self.actor.params, &mut self.q.params)
     }
 
     /// True if every parameter of both networks is finite.
@@ -368,8 +355,8 @@ impl<T: Real> Ddpg<T> {
         self.actor
             .params
             .iter()
-            .chain(&self.critic_params)
-            .chain(self.twin.iter().flat_map(|t| &t.params))
+            .chain(&self.q.params)
+            .chain(self.twin.iter().flat_map(|t| &t.q.params))
             .all(|v| v.is_finite())
     }
 }
