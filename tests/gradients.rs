@@ -44,24 +44,7 @@ fn random_batch(n: usize, rng: &mut ChaCha8Rng) -> Batch<f64> {
 
 /// Critic loss mean w (y - Q(s, a))^2 with y from the (fixed) target networks.
 fn critic_loss(agent: &Ddpg<f64>, target: &Ddpg<f64>, b: &Batch<f64>, w: &[f64]) -> f64 {
-    let (critic, p) = agent.critic();
-    let (_, tp) = target.critic();
-    let actor_t = target.actor();
-    let n = b.len();
-    let mut ab = actor_t.net.buffers::<f64>(n);
-    actor_t
-        .net
-        .forward(&actor_t.params, &[&b.next_states], &mut ab);
-    let mut cb = critic.buffers::<f64>(n);
-    critic.forward(tp, &b.next_states, ab.output(), &mut cb);
-    let y: Vec<f64> = (0..n)
-        .map(|i| b.rewards[i] + agent.config().gamma * cb.q()[i])
-        .collect();
-    critic.forward(p, &b.states, &b.actions, &mut cb);
-    (0..n)
-        .map(|i| w[i] * (y[i] - cb.q()[i]).powi(2))
-        .sum::<f64>()
-        / n as f64
+    loss_at(agent, agent.critic().1, &td_targets(target, b), b, w)
 }
 
 /// Actor objective -mean Q(s, mu(s)).
@@ -167,10 +150,9 @@ fn dq_da_matches_finite_differences() {
     }
 }
 
-/// y = r + gamma min over the target critics of Q'(s', mu'(s')) (one critic, or two with
-/// `agent.twin_critics`).
-fn td_targets(target: &Ddpg<f64>, b: &Batch<f64>) -> Vec<f64> {
-    let (critic, tp) = target.critic();
+/// r + gamma Q'_p(s', mu'(s')) for target-critic parameters `p`, mu' being `target`'s.
+fn bootstrapped(target: &Ddpg<f64>, p: &[f64], b: &Batch<f64>) -> Vec<f64> {
+    let (critic, _) = target.critic();
     let actor_t = target.actor();
     let n = b.len();
     let mut ab = actor_t.net.buffers::<f64>(n);
@@ -178,19 +160,22 @@ fn td_targets(target: &Ddpg<f64>, b: &Batch<f64>) -> Vec<f64> {
         .net
         .forward(&actor_t.params, &[&b.next_states], &mut ab);
     let mut cb = critic.buffers::<f64>(n);
-    let mut q_next = |p: &[f64]| {
-        critic.forward(p, &b.next_states, ab.output(), &mut cb);
-        cb.q().to_vec()
-    };
-    let mut best = q_next(tp);
+    critic.forward(p, &b.next_states, ab.output(), &mut cb);
+    (0..n)
+        .map(|i| b.rewards[i] + target.config().gamma * cb.q()[i])
+        .collect()
+}
+
+/// y: the smallest [`bootstrapped`] value over the target critics (one critic, or two with
+/// `agent.twin_critics`).
+fn td_targets(target: &Ddpg<f64>, b: &Batch<f64>) -> Vec<f64> {
+    let mut y = bootstrapped(target, target.critic().1, b);
     if let Some((_, twin_target)) = target.twin_critic() {
-        for (q, q2) in best.iter_mut().zip(q_next(twin_target)) {
-            *q = q.min(q2);
+        for (y, y2) in y.iter_mut().zip(bootstrapped(target, twin_target, b)) {
+            *y = y.min(y2);
         }
     }
-    (0..n)
-        .map(|i| b.rewards[i] + target.config().gamma * best[i])
-        .collect()
+    y
 }
 
 /// mean w (y - Q_p(s, a))^2 for critic parameters `p`.
@@ -219,19 +204,7 @@ fn twin_critics_learn_from_the_smaller_target_with_exact_gradients() {
     let reference = agent.clone();
     let y = td_targets(&reference, &batch);
     // The first target critic's values alone.
-    let single = {
-        let (critic, tp) = reference.critic();
-        let actor_t = reference.actor();
-        let mut ab = actor_t.net.buffers::<f64>(batch.len());
-        actor_t
-            .net
-            .forward(&actor_t.params, &[&batch.next_states], &mut ab);
-        let mut cb = critic.buffers::<f64>(batch.len());
-        critic.forward(tp, &batch.next_states, ab.output(), &mut cb);
-        (0..batch.len())
-            .map(|i| batch.rewards[i] + cfg.gamma * cb.q()[i])
-            .collect::<Vec<_>>()
-    };
+    let single = bootstrapped(&reference, reference.critic().1, &batch);
     assert!(y.iter().zip(&single).all(|(a, b)| a <= b));
     assert!(
         y.iter().zip(&single).any(|(a, b)| a < b),
