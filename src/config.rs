@@ -16,8 +16,9 @@ use crate::replay::{Algorithm, ReplayConfig};
 pub struct TrainConfig {
     /// Training episodes.
     pub episodes: usize,
-    /// Environment steps with uniform random actions before the first update.
-    pub learning_starts: usize,
+    /// Environment steps with uniform random actions before the first update. Unset: when the
+    /// replay buffer is full (`replay.capacity` steps; SPEC §2, the paper's Algorithm 1 line 5).
+    pub learning_starts: Option<usize>,
     /// Gradient updates per environment step once learning has started.
     pub updates_per_step: usize,
     /// Record the step trajectory of every N-th training episode (and of the last); 0: none.
@@ -26,16 +27,20 @@ pub struct TrainConfig {
     /// terms stored with it, instead of keeping the reward of the kappa it was collected at.
     /// Not in the paper; off by default.
     pub relabel_kappa: bool,
+    /// Write a checkpoint every N training episodes (and after the last), from which a
+    /// stopped or killed run resumes bit-identically; 0: only after the last.
+    pub checkpoint_every: usize,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             episodes: 2000,
-            learning_starts: 1000,
+            learning_starts: None,
             updates_per_step: 1,
             trajectory_every: 100,
             relabel_kappa: false,
+            checkpoint_every: 100,
         }
     }
 }
@@ -73,6 +78,22 @@ impl Default for EvalConfig {
         }
     }
 }
+
+/// Keys added after run ids were first made, with the default that reproduces what every run
+/// did before they existed. At that default a key is left out of the recorded config (and so
+/// of the run id): an old run keeps its id and its `config.json` bytes, and a sweep resumes
+/// over it.
+const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
+    ("agent", "twin_critics", || Value::Bool(false)),
+    ("train", "relabel_kappa", || Value::Bool(false)),
+];
+
+/// The value of a key added later that reproduces what runs did before it existed.
+type OldDefault = fn() -> Value;
+
+/// Keys that change how a run is kept, never what it computes: left out of the recorded
+/// config and the run id whatever their value, so that changing them resumes the same run.
+const KEYS_OF_BOOKKEEPING: &[(&str, &str)] = &[("train", "checkpoint_every")];
 
 /// One run: algorithm, seed and every constant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -161,9 +182,41 @@ impl Config {
         }
     }
 
+    /// Environment steps before the first update: `train.learning_starts`, or the replay
+    /// capacity when it is unset.
+    pub fn learning_starts(&self) -> usize {
+        self.train.learning_starts.unwrap_or(self.replay.capacity)
+    }
+
+    /// Learner updates a whole run makes.
+    pub fn total_updates(&self) -> usize {
+        (self.train.episodes * self.env.steps_per_episode).saturating_sub(self.learning_starts())
+            * self.train.updates_per_step
+    }
+
     /// The config as a JSON tree (keys in declaration order).
     pub fn to_value(&self) -> Value {
         serde_json::to_value(self).expect("a config always serialises")
+    }
+
+    /// The config as a run records it (`config.json`, the MCAP metadata) and as its id
+    /// hashes it: every key but those added later that are at their old default. Reading it
+    /// back gives the same config.
+    pub fn recorded(&self) -> Value {
+        let mut tree = self.to_value();
+        for &(table, key, default) in KEYS_ADDED_LATER {
+            if let Some(Value::Object(section)) = tree.get_mut(table) {
+                if section.get(key) == Some(&default()) {
+                    section.remove(key);
+                }
+            }
+        }
+        for &(table, key) in KEYS_OF_BOOKKEEPING {
+            if let Some(Value::Object(section)) = tree.get_mut(table) {
+                section.remove(key);
+            }
+        }
+        tree
     }
 
     /// Every dotted key that [`set`](Self::set) accepts.
@@ -434,6 +487,23 @@ mod tests {
         assert!(e.message.contains("integer"), "{e}");
         // A failed override leaves the config as it was.
         assert_eq!(c.env.p, 0.0);
+    }
+
+    #[test]
+    fn learning_starts_when_the_buffer_is_full_unless_set() {
+        // SPEC §2: learning starts once the 100 000-transition buffer is full.
+        let mut c = Config::default();
+        assert_eq!(c.learning_starts(), 100_000);
+        assert_eq!(c.total_updates(), 2000 * 200 - 100_000);
+        c.set("replay.capacity", Value::from(5000)).unwrap();
+        assert_eq!(
+            c.learning_starts(),
+            5000,
+            "follows the capacity while unset"
+        );
+        c.set("train.learning_starts", Value::from(1000)).unwrap();
+        assert_eq!(c.learning_starts(), 1000);
+        assert_eq!(c.to_value()["train"]["learning_starts"], Value::from(1000));
     }
 
     #[test]

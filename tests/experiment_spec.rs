@@ -181,7 +181,11 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let cfg = &ra[0].config;
     assert!(!cfg.agent.twin_critics && !cfg.train.relabel_kappa);
     let mut before = cfg.to_value();
-    for (table, key) in [("agent", "twin_critics"), ("train", "relabel_kappa")] {
+    for (table, key) in [
+        ("agent", "twin_critics"),
+        ("train", "relabel_kappa"),
+        ("train", "checkpoint_every"),
+    ] {
         before[table].as_object_mut().unwrap().remove(key);
     }
     let digest = sha2::Sha256::digest(canonical_json(&before).as_bytes());
@@ -193,6 +197,10 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let mut relabel = cfg.clone();
     relabel.train.relabel_kappa = true;
     assert_ne!(run_id(&relabel), run_id(cfg));
+    // How often a run checkpoints changes how it is kept, not what it computes.
+    let mut checkpoints = cfg.clone();
+    checkpoints.train.checkpoint_every = 7;
+    assert_eq!(run_id(&checkpoints), run_id(cfg));
 }
 
 fn assert_error(e: &SpecError, line: usize, key: &str, allowed: &str) {

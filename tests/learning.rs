@@ -2,12 +2,13 @@
 //!
 //! Budget (fits CI, ~20 s per run on one core here): the SPEC learner with 64-unit layers
 //! instead of 256 (actor 7-64-64-2, critic state 64 / action 64 / joint 64), p = 0,
-//! 600 episodes of 200 steps (119 000 updates), seed 0; every other constant is the SPEC default.
+//! 600 episodes of 200 steps, learning from step 1 000 instead of a full buffer (119 000
+//! updates), seed 0; every other constant is the SPEC default.
 
 use std::sync::atomic::AtomicBool;
 
 use auvtrack::config::Config;
-use auvtrack::train::{train, MemoryRecorder};
+use auvtrack::train::{train, MemoryRecorder, TrainingState};
 
 fn small_config() -> Config {
     let mut cfg = Config::default();
@@ -15,6 +16,7 @@ fn small_config() -> Config {
         "env.p=0".into(),
         "seed=0".into(),
         "train.episodes=600".into(),
+        "train.learning_starts=1000".into(),
         "agent.actor_hidden=[64, 64]".into(),
         "agent.critic_state_hidden=[64]".into(),
         "agent.critic_action_hidden=[64]".into(),
@@ -26,7 +28,13 @@ fn small_config() -> Config {
 
 fn curve(cfg: &Config) -> Vec<f64> {
     let mut rec = MemoryRecorder::default();
-    train(cfg, &mut rec, &AtomicBool::new(false)).unwrap();
+    train(
+        cfg,
+        TrainingState::new(cfg),
+        &mut rec,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
     rec.episodes.iter().map(|e| e.return_final).collect()
 }
 
@@ -72,6 +80,33 @@ fn tiny(overrides: &[&str]) -> Config {
     all.extend(overrides.iter().map(|s| s.to_string()));
     cfg.apply_overrides(&all).unwrap();
     cfg
+}
+
+#[test]
+fn actions_are_uniform_random_and_nothing_is_learned_until_the_buffer_is_full() {
+    // SPEC §2: learning starts when the replay buffer is full. Unset, `learning_starts`
+    // follows `replay.capacity` (1 000 here: 20 episodes of 50 steps).
+    let mut cfg = tiny(&[]);
+    cfg.train.learning_starts = None;
+    cfg.train.episodes = 24;
+    let mut rec = MemoryRecorder::default();
+    train(
+        &cfg,
+        TrainingState::new(&cfg),
+        &mut rec,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let updates: Vec<usize> = rec.episodes.iter().map(|e| e.updates).collect();
+    assert_eq!(
+        updates[..20],
+        [0; 20],
+        "no update before the buffer is full"
+    );
+    assert_eq!(updates[20..], [50; 4], "one update per step once it is");
+    // Before learning the actions are uniform on [-1, 1]^2: E|a|^2 = 2/3 per step.
+    let s_a: f64 = rec.episodes[..20].iter().map(|e| e.s_a).sum::<f64>() / (20.0 * 50.0);
+    assert!((s_a - 2.0 / 3.0).abs() < 0.03, "mean |a|^2 {s_a}");
 }
 
 #[test]

@@ -31,12 +31,15 @@ episodes = 2
 p = [0.0, 0.5]
 "#;
 
-/// Files whose bytes depend only on the config (the MCAP also carries wall-clock times).
-const DETERMINISTIC: [&str; 4] = [
+/// Every file of a sealed run: each depends only on the config (and the code).
+const DETERMINISTIC: [&str; 7] = [
+    "config.json",
     "episodes.parquet",
     "eval.parquet",
     "actor.f32",
     "critic.f32",
+    "episodes.mcap",
+    "DONE",
 ];
 
 fn bin() -> &'static str {
@@ -146,7 +149,7 @@ fn results_are_byte_identical_with_one_or_two_workers() {
     // A second call finds everything done and runs nothing.
     let out = auvtrack("run", &spec, &two, &[]);
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("0 run, 12 skipped"),
+        String::from_utf8_lossy(&out.stderr).contains("0 sealed in this call, 12 done"),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
@@ -220,8 +223,7 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("6 run, 0 skipped, 6 failed")
-            || stderr.contains("6 run, 0 skipped (already done), 6 failed"),
+        stderr.contains("6 sealed in this call, 6 done, 6 failed (6 in this call, new: "),
         "{stderr}"
     );
     let dirs = run_dirs(&results);

@@ -2,6 +2,7 @@
 
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 
 use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
@@ -72,7 +73,7 @@ pub struct Ddpg<T: Real = f32> {
 
 /// One critic's parameters with their target copy, gradients and optimiser (the layers are
 /// shared: [`Ddpg`] holds one [`Critic`] for every set of weights).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct CriticWeights<T> {
     params: Vec<T>,
     target: Vec<T>,
@@ -87,6 +88,72 @@ struct CriticWeights<T> {
 struct TwinCritic<T> {
     q: CriticWeights<T>,
     td: Vec<T>,
+}
+
+/// What of a learner outlives an update (everything but its scratch buffers): a checkpoint
+/// stores a [`Ddpg`] as this.
+#[derive(Serialize, Deserialize)]
+struct LearnerState<T> {
+    cfg: AgentConfig,
+    actor: Vec<T>,
+    actor_target: Vec<T>,
+    actor_grads: Vec<T>,
+    actor_opt: Adam<T>,
+    q: CriticWeights<T>,
+    twin: Option<CriticWeights<T>>,
+}
+
+impl<T: Real + Serialize> Serialize for Ddpg<T> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        LearnerState {
+            cfg: self.cfg.clone(),
+            actor: self.actor.params.clone(),
+            actor_target: self.actor_target.clone(),
+            actor_grads: self.actor_grads.clone(),
+            actor_opt: self.actor_opt.clone(),
+            q: self.q.clone(),
+            twin: self.twin.as_ref().map(|t| t.q.clone()),
+        }
+        .serialize(serializer)
+    }
+}
+
+impl<'de, T: Real + Deserialize<'de>> Deserialize<'de> for Ddpg<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let s = LearnerState::<T>::deserialize(deserializer)?;
+        let net = actor_net(&s.cfg.actor_hidden);
+        let critic = Critic::new(
+            &s.cfg.critic_state_hidden,
+            &s.cfg.critic_action_hidden,
+            &s.cfg.critic_joint_hidden,
+        );
+        let (na, nq) = (net.num_params(), critic.num_params());
+        let fits = |q: &CriticWeights<T>| {
+            q.params.len() == nq && q.target.len() == nq && q.grads.len() == nq
+        };
+        if s.actor.len() != na
+            || s.actor_target.len() != na
+            || s.actor_grads.len() != na
+            || !fits(&s.q)
+            || !s.twin.as_ref().is_none_or(fits)
+            || s.twin.is_some() != s.cfg.twin_critics
+        {
+            return Err(serde::de::Error::custom(
+                "the stored learner does not fit its own configuration",
+            ));
+        }
+        let b = s.cfg.batch_size;
+        let mut agent = Self::from_params(s.cfg, net, s.actor, critic, s.q.params.clone());
+        agent.actor_target = s.actor_target;
+        agent.actor_grads = s.actor_grads;
+        agent.actor_opt = s.actor_opt;
+        agent.q = s.q;
+        agent.twin = s.twin.map(|q| TwinCritic {
+            q,
+            td: vec![T::zero(); b],
+        });
+        Ok(agent)
+    }
 }
 
 impl<T: Real> CriticWeights<T> {

@@ -146,7 +146,7 @@ pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
     for algo in Algorithm::ALL {
         let mut sampler = algo.sampler(&replay, cfg.train.episodes);
         sampler.begin_episode(500);
-        fill(sampler.as_mut(), &mut rng);
+        fill(&mut sampler, &mut rng);
         let mut idx = vec![0; b];
         let mut w = vec![1f32; b];
         let td: Vec<f32> = (0..b).map(|_| rng.random_range(0.0..2.0)).collect();
@@ -305,8 +305,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
             secs.sort_by(f64::total_cmp);
             let (median, bytes, messages) = (secs[secs.len() / 2], runs[0].1, runs[0].2);
             let (rate, _, _) = updates_per_sec(&cfg, 5, 500);
-            let updates = (cfg.train.episodes * cfg.env.steps_per_episode)
-                .saturating_sub(cfg.train.learning_starts);
+            let updates = cfg.total_updates();
             let train_secs = updates as f64 / rate;
             if args.json {
                 println!(

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Args;
@@ -14,7 +14,9 @@ use serde_json::Value;
 use super::UsageError;
 use crate::agent::update_flops;
 use crate::config::parse_value;
-use crate::experiment::runner::{experiment_dir, run_all, RunOptions};
+use crate::experiment::runner::{
+    experiment_dir, resume_episode, run_all, updates_between, RunOptions,
+};
 use crate::experiment::{expand, PlannedRun, RunDir, RunState, Spec};
 
 /// Which runs of a spec: filters and a shard.
@@ -55,6 +57,92 @@ pub struct RunArgs {
     /// Seconds between progress lines when stderr is not a terminal.
     #[arg(long, default_value_t = 30)]
     progress_interval: u64,
+    /// Stop by then: a duration from now (2h30m, 90m, 45s) or a local time (17:30,
+    /// 2026-12-15T17:30). No run starts that cannot reach its next checkpoint by then; runs in
+    /// flight checkpoint and stop when it comes, and the call exits 0. SIGTERM, SIGINT and
+    /// SIGUSR1 do the same at once.
+    #[arg(long, value_parser = parse_deadline)]
+    deadline: Option<Deadline>,
+    /// Run again the runs that failed before (a recorded failure is otherwise a result).
+    #[arg(long)]
+    retry_failed: bool,
+}
+
+/// When `--deadline` falls.
+#[derive(Debug, Clone, Copy)]
+pub struct Deadline(std::time::SystemTime);
+
+/// Parses `--deadline`: `2h30m`, `90m`, `45s`, `1h` from now, or a local `HH:MM[:SS]` (the
+/// next such time) or `YYYY-MM-DDTHH:MM[:SS]`.
+pub fn parse_deadline(text: &str) -> Result<Deadline, String> {
+    let bad = || {
+        format!(
+            "--deadline {text}: expected a duration (2h30m, 90m, 45s) or a local time (17:30, 2026-12-15T17:30)"
+        )
+    };
+    let now = std::time::SystemTime::now();
+    if text.contains(':') {
+        let (date, time) = match text.split_once('T') {
+            Some((d, t)) => (Some(d), t),
+            None => (None, text),
+        };
+        let hms: Vec<i32> = time
+            .split(':')
+            .map(|p| p.parse().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?;
+        if !(2..=3).contains(&hms.len()) {
+            return Err(bad());
+        }
+        let ymd: Option<Vec<i32>> = date
+            .map(|d| d.split('-').map(|p| p.parse().map_err(|_| bad())).collect())
+            .transpose()?;
+        let at = local_time(ymd.as_deref(), &hms).ok_or_else(bad)?;
+        return Ok(Deadline(if ymd.is_none() && at < now {
+            at + Duration::from_secs(86_400)
+        } else {
+            at
+        }));
+    }
+    let mut secs = 0u64;
+    let mut number = String::new();
+    for c in text.chars() {
+        if c.is_ascii_digit() {
+            number.push(c);
+            continue;
+        }
+        let unit = match c {
+            'h' => 3600,
+            'm' => 60,
+            's' => 1,
+            _ => return Err(bad()),
+        };
+        secs += number.parse::<u64>().map_err(|_| bad())? * unit;
+        number.clear();
+    }
+    if !number.is_empty() || secs == 0 {
+        return Err(bad());
+    }
+    Ok(Deadline(now + Duration::from_secs(secs)))
+}
+
+/// The instant of a local date (today if None) and time of day, through the C library.
+fn local_time(ymd: Option<&[i32]>, hms: &[i32]) -> Option<std::time::SystemTime> {
+    // SAFETY: localtime_r and mktime read and write only the tm passed to them.
+    unsafe {
+        let now = libc::time(std::ptr::null_mut());
+        let mut tm: libc::tm = std::mem::zeroed();
+        libc::localtime_r(&now, &mut tm);
+        if let Some(ymd) = ymd {
+            let [y, mo, d] = ymd else { return None };
+            (tm.tm_year, tm.tm_mon, tm.tm_mday) = (y - 1900, mo - 1, *d);
+        }
+        tm.tm_hour = hms[0];
+        tm.tm_min = hms[1];
+        tm.tm_sec = hms.get(2).copied().unwrap_or(0);
+        tm.tm_isdst = -1;
+        let t = libc::mktime(&mut tm);
+        (t >= 0).then(|| std::time::UNIX_EPOCH + Duration::from_secs(t as u64))
+    }
 }
 
 fn default_jobs() -> usize {
@@ -64,9 +152,7 @@ fn default_jobs() -> usize {
 /// Estimated cost of a run in FLOPs of learner updates.
 pub fn run_cost(run: &PlannedRun) -> f64 {
     let c = &run.config;
-    let steps =
-        (c.train.episodes * c.env.steps_per_episode).saturating_sub(c.train.learning_starts) as f64;
-    steps * c.train.updates_per_step as f64 * update_flops(&c.agent) + 1.0
+    c.total_updates() as f64 * update_flops(&c.agent) + 1.0
 }
 
 /// Shard `index` of `count`: longest-processing-time-first assignment (ties by id), so the
@@ -161,24 +247,41 @@ pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, 
     Ok((spec, runs, dir))
 }
 
+/// Raised by SIGINT, SIGTERM (ctrlc) and SIGUSR1 (Slurm's `--signal=B:USR1@120`): runs in
+/// flight checkpoint and stop. A second SIGINT or SIGTERM quits at once.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigusr1(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
 fn stop_flag() -> &'static AtomicBool {
-    static STOP: OnceLock<&'static AtomicBool> = OnceLock::new();
-    STOP.get_or_init(|| {
-        let flag: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
-        let _ = ctrlc::set_handler(move || {
-            if flag.swap(true, Ordering::SeqCst) {
+    static HANDLERS: OnceLock<()> = OnceLock::new();
+    HANDLERS.get_or_init(|| {
+        let _ = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
                 std::process::exit(130);
             }
-            eprintln!("\nstopping: runs in flight end at their next episode and stay partial (Ctrl-C again to quit at once)");
+            eprintln!("\nstopping: runs in flight checkpoint at their next episode (again to quit at once)");
         });
-        flag
-    })
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        unsafe {
+            libc::signal(libc::SIGUSR1, on_sigusr1 as extern "C" fn(libc::c_int) as libc::sighandler_t);
+        }
+    });
+    &STOP
 }
 
 fn fmt_duration(secs: f64) -> String {
     let s = secs.round() as u64;
     format!("{}h{:02}m{:02}s", s / 3600, s % 3600 / 60, s % 60)
 }
+
+/// `bench update` over the in-run speed: environment steps, acting, replay, recording and
+/// evaluation add about 30 % to the learner updates (measured: a paper-scale run trains at
+/// ~570 updates/s where `bench update` gives ~730), and two workers share the caches and the
+/// memory bus.
+const IN_RUN_OVERHEAD: f64 = 1.3;
 
 /// Runs `auvtrack plan`.
 pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
@@ -191,16 +294,28 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
         dir.display()
     );
     println!(
-        "{:<12} {:<9} {:>5} {:>5}  {:<8} {:<20} cell",
+        "{:<12} {:<9} {:>5} {:>5}  {:<18} {:<20} cell",
         "id", "algorithm", "p", "seed", "state", "variant"
     );
-    let mut pending_cost = 0.0;
+    let mut updates_left = 0u64;
     let mut counts = std::collections::BTreeMap::new();
     for r in &runs {
         let state = RunDir::new(&dir, &r.id).state();
-        *counts.entry(state.word()).or_insert(0) += 1;
-        if state != RunState::Done {
-            pending_cost += run_cost(r);
+        let from = resume_episode(&dir, &r.id);
+        let word = match &state {
+            RunState::Done | RunState::Failed(_) => state.word().to_string(),
+            _ if from > 0 => format!("checkpoint {from}/{}", r.config.train.episodes),
+            _ => state.word().to_string(),
+        };
+        *counts
+            .entry(if from > 0 && state != RunState::Done {
+                "checkpointed"
+            } else {
+                state.word()
+            })
+            .or_insert(0) += 1;
+        if !matches!(state, RunState::Done | RunState::Failed(_)) {
+            updates_left += updates_between(&r.config, from, r.config.train.episodes);
         }
         let cell: Vec<String> = r
             .cell
@@ -209,12 +324,12 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
             .map(|(k, v)| format!("{k}={v}"))
             .collect();
         println!(
-            "{:<12} {:<9} {:>5} {:>5}  {:<8} {:<20} {}",
+            "{:<12} {:<9} {:>5} {:>5}  {:<18} {:<20} {}",
             r.id,
             r.config.algorithm.name(),
             r.config.env.p,
             r.config.seed,
-            state.word(),
+            word,
             r.variant.as_deref().unwrap_or("-"),
             cell.join(" ")
         );
@@ -226,13 +341,9 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
     println!("states: {}", summary.join(", "));
     let cfg = runs.first().map(|r| r.config.clone()).unwrap_or_default();
     let (rate, flops, _) = super::bench::updates_per_sec(&cfg, 3, 300);
-    let flops_per_sec = rate * flops;
-    // Environment steps, acting, replay, recording and evaluation add about 30 % to the
-    // learner updates (measured: a paper-scale run trains at ~570 updates/s where `bench
-    // update` gives ~730), and two workers share the caches and the memory bus.
-    let secs = 1.3 * pending_cost / flops_per_sec / args.jobs.max(1) as f64;
+    let secs = IN_RUN_OVERHEAD * updates_left as f64 / rate / args.jobs.max(1) as f64;
     println!(
-        "estimate: {} for the runs not done with {} worker(s) (bench update here: {rate:.0} updates/s at {:.1} MFLOP/update)",
+        "estimate: {} for the {updates_left} learner updates left with {} worker(s) (bench update here: {rate:.0} updates/s at {:.1} MFLOP/update)",
         fmt_duration(secs), args.jobs, flops / 1e6
     );
     Ok(ExitCode::SUCCESS)
@@ -241,11 +352,26 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
 /// Runs `auvtrack run`.
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let (spec, runs, dir) = select(&args.sel)?;
+    let stop = stop_flag();
+    let deadline = args.deadline.map(|Deadline(at)| {
+        let left = at
+            .duration_since(std::time::SystemTime::now())
+            .unwrap_or_default();
+        Instant::now() + left
+    });
+    // The deadline's first estimates, until the sweep has measured its own speed.
+    let updates_per_sec = match (deadline, runs.first()) {
+        (Some(_), Some(r)) => super::bench::updates_per_sec(&r.config, 3, 300).0 / IN_RUN_OVERHEAD,
+        _ => 1.0,
+    };
     let opts = RunOptions {
         jobs: args.jobs,
         experiment_dir: dir.clone(),
         progress: std::io::stderr().is_terminal(),
         interval: Duration::from_secs(args.progress_interval),
+        deadline,
+        updates_per_sec,
+        retry_failed: args.retry_failed,
     };
     eprintln!(
         "experiment {}: {} runs -> {} ({} workers)",
@@ -254,16 +380,39 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         dir.display(),
         args.jobs
     );
-    let summary = run_all(&runs, &spec.name, &opts, stop_flag()).context("the sweep stopped")?;
-    eprintln!(
-        "summary: {} run, {} skipped (already done), {} failed, {} interrupted, {} run by another process",
-        summary.ran, summary.skipped, summary.failed, summary.interrupted, summary.elsewhere
-    );
-    Ok(if summary.failed > 0 {
-        ExitCode::from(1)
-    } else if summary.interrupted > 0 {
-        ExitCode::from(130)
+    let started = Instant::now();
+    let s = run_all(&runs, &spec.name, &opts, stop).context("the sweep stopped")?;
+    let rate = if s.updates_done >= 5000 {
+        // What this call managed, over all its workers.
+        s.updates_done as f64 / started.elapsed().as_secs_f64()
     } else {
+        updates_per_sec * args.jobs as f64
+    };
+    let done = s.skipped + s.ran;
+    let pending = runs.len() - done - s.failed.len() - s.failed_before - s.checkpointed;
+    let failed_now = if s.failed.is_empty() {
+        String::new()
+    } else {
+        format!(", new: {}", s.failed.join("; "))
+    };
+    let elsewhere = if s.elsewhere > 0 {
+        format!(" ({} run by another process)", s.elsewhere)
+    } else {
+        String::new()
+    };
+    eprintln!(
+        "summary: {} sealed in this call, {done} done, {} failed ({} in this call{failed_now}), {} checkpointed, {pending} pending{elsewhere}; {} updates left, about {} with {} worker(s)",
+        s.ran,
+        s.failed.len() + s.failed_before,
+        s.failed.len(),
+        s.checkpointed,
+        s.updates_left,
+        fmt_duration(s.updates_left as f64 / rate),
+        args.jobs,
+    );
+    Ok(if s.failed.is_empty() {
         ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
     })
 }

@@ -8,6 +8,7 @@ mod policy;
 mod report;
 mod submit;
 mod train;
+mod verify;
 
 use std::process::ExitCode;
 
@@ -43,6 +44,8 @@ enum Command {
     Policy(policy::PolicyArgs),
     /// Submit a sweep to Slurm as a job array (one shard per task) plus a report job.
     Submit(submit::SubmitArgs),
+    /// Re-run sealed runs from their config.json and byte-compare every record file.
+    Verify(verify::VerifyArgs),
 }
 
 /// A usage error: a bad flag value or config key (exit code 2).
@@ -87,5 +90,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => inspect::run(args),
         Command::Policy(args) => policy::run(args),
         Command::Submit(args) => submit::run(args),
+        Command::Verify(args) => verify::run(args),
     }
 }

@@ -8,7 +8,9 @@ use clap::Args;
 
 use super::config_with;
 use crate::replay::Algorithm;
-use crate::train::{train, EpisodeRecord, Level, Recorder, StepRecord, TrajectorySource};
+use crate::train::{
+    train, EpisodeRecord, Level, Recorder, StepRecord, TrainingState, TrajectorySource,
+};
 
 /// Arguments of `auvtrack train`.
 #[derive(Debug, Args)]
@@ -95,7 +97,12 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     println!("# episode     return    R_final critic_loss    mean_Q  alpha");
     let mut printer = Printer { curve: Vec::new() };
     let started = Instant::now();
-    let trained = train(&cfg, &mut printer, &AtomicBool::new(false))?;
+    let trained = train(
+        &cfg,
+        TrainingState::new(&cfg),
+        &mut printer,
+        &AtomicBool::new(false),
+    )?;
     let secs = started.elapsed().as_secs_f64();
     let rf: Vec<f64> = printer.curve.iter().map(|r| r.return_final).collect();
     let last = &rf[rf.len().saturating_sub(10)..];

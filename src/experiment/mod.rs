@@ -1,5 +1,6 @@
 //! Declarative experiments: a TOML spec, its expansion into runs, and the parallel runner.
 
+pub mod checkpoint;
 pub mod plan;
 pub mod run_dir;
 pub mod runner;

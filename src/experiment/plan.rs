@@ -58,26 +58,10 @@ pub fn canonical_json(v: &Value) -> String {
     serde_json::to_string(&sorted(v)).expect("JSON values serialise")
 }
 
-/// Keys added after run ids were first made, with the default that reproduces what every run
-/// did before they existed. At that default a key is left out of the id, so an old run keeps
-/// its id (and a sweep resumes over it); config.json still records it.
-const KEYS_ADDED_LATER: &[(&str, &str, bool)] = &[
-    ("agent", "twin_critics", false),
-    ("train", "relabel_kappa", false),
-];
-
-/// The run id of a config: the first 12 hex digits of SHA-256 of its canonical JSON, without
-/// the [`KEYS_ADDED_LATER`] that are at their default.
+/// The run id of a config: the first 12 hex digits of SHA-256 of the canonical JSON of its
+/// [`Config::recorded`] tree.
 pub fn run_id(config: &Config) -> String {
-    let mut tree = config.to_value();
-    for &(table, key, default) in KEYS_ADDED_LATER {
-        if let Some(Value::Object(section)) = tree.get_mut(table) {
-            if section.get(key) == Some(&Value::Bool(default)) {
-                section.remove(key);
-            }
-        }
-    }
-    let digest = Sha256::digest(canonical_json(&tree).as_bytes());
+    let digest = Sha256::digest(canonical_json(&config.recorded()).as_bytes());
     digest.iter().take(6).map(|b| format!("{b:02x}")).collect()
 }
 

@@ -49,10 +49,15 @@ pub struct Claim {
     _file: fs::File,
 }
 
-/// The contents of DONE: each file's SHA-256.
-#[derive(Debug, Serialize, Deserialize)]
-struct DoneMarker {
-    files: BTreeMap<String, String>,
+/// The contents of DONE: the code that sealed the run and each file's SHA-256.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DoneMarker {
+    /// The code version and the build's CPU features (`runner::code_version`).
+    pub code: serde_json::Value,
+    /// The record files (must be present and whole for the run to be done).
+    pub record: BTreeMap<String, String>,
+    /// The heavy, regenerable files (may be absent).
+    pub heavy: BTreeMap<String, String>,
 }
 
 /// `results/<experiment>/<run-id>/`.
@@ -108,18 +113,20 @@ impl RunDir {
         }
     }
 
+    /// DONE's contents, if it is present and well-formed.
+    pub fn done_marker(&self) -> Option<DoneMarker> {
+        let text = fs::read_to_string(self.file(DONE)).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
     fn verify(&self) -> bool {
-        let Ok(text) = fs::read_to_string(self.file(DONE)) else {
-            return false;
-        };
-        let Ok(marker) = serde_json::from_str::<DoneMarker>(&text) else {
-            return false;
-        };
-        !marker.files.is_empty()
-            && marker
-                .files
-                .iter()
-                .all(|(name, hash)| file_sha256(&self.file(name)).is_ok_and(|h| &h == hash))
+        self.done_marker().is_some_and(|marker| {
+            !marker.record.is_empty()
+                && marker
+                    .record
+                    .iter()
+                    .all(|(name, hash)| file_sha256(&self.file(name)).is_ok_and(|h| &h == hash))
+        })
     }
 
     /// Empties the directory (a partial or failed run is redone from scratch) and creates it.
@@ -130,13 +137,26 @@ impl RunDir {
         fs::create_dir_all(&self.path)
     }
 
-    /// Seals the run: writes DONE (atomically, last) with the hashes of `files`.
-    pub fn mark_done(&self, files: &[&str]) -> io::Result<()> {
-        let mut hashes = BTreeMap::new();
-        for name in files {
-            hashes.insert(name.to_string(), file_sha256(&self.file(name))?);
-        }
-        let text = serde_json::to_string_pretty(&DoneMarker { files: hashes }).expect("serialises");
+    /// Seals the run: writes DONE (atomically, last) with the hashes of the `record` and
+    /// `heavy` files and the code version.
+    pub fn mark_done(
+        &self,
+        record: &[&str],
+        heavy: &[&str],
+        code: serde_json::Value,
+    ) -> io::Result<()> {
+        let hashes = |files: &[&str]| -> io::Result<BTreeMap<String, String>> {
+            files
+                .iter()
+                .map(|name| Ok((name.to_string(), file_sha256(&self.file(name))?)))
+                .collect()
+        };
+        let marker = DoneMarker {
+            code,
+            record: hashes(record)?,
+            heavy: hashes(heavy)?,
+        };
+        let text = serde_json::to_string_pretty(&marker).expect("serialises");
         write_atomic(&self.file(DONE), text.as_bytes())
     }
 

@@ -3,15 +3,15 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 use serde_json::json;
 
+use super::checkpoint::{self, checkpoint_path, CheckpointRef};
 use super::plan::PlannedRun;
 use super::run_dir::{RunDir, RunState};
 use crate::agent::save_weights;
@@ -21,18 +21,22 @@ use crate::fsutil::write_atomic;
 use crate::record::{write_episodes, write_eval, McapRecorder};
 use crate::train::{
     evaluate, train, EpisodeRecord, EvalOptions, Level, Recorder, StepRecord, TrainError,
-    TrajectorySource,
+    TrainingState, TrajectorySource,
 };
 
-/// Files of a finished run, in the order they are written; DONE lists their hashes.
-pub const RUN_FILES: [&str; 6] = [
+/// The record of a finished run: the small files that the report, `policy`-free analyses,
+/// `eval --controller run:` and the notebooks read, committed to version control. DONE lists
+/// their hashes; a run is done when they are whole.
+pub const RECORD_FILES: [&str; 4] = [
     "config.json",
     "episodes.parquet",
     "eval.parquet",
     "actor.f32",
-    "critic.f32",
-    "episodes.mcap",
 ];
+
+/// The heavy files of a finished run: regenerable from the record (`auvtrack verify --keep`),
+/// never committed. DONE lists their hashes too, but a run without them is still done.
+pub const HEAVY_FILES: [&str; 2] = ["critic.f32", "episodes.mcap"];
 
 /// How to run a sweep.
 #[derive(Debug, Clone)]
@@ -45,22 +49,60 @@ pub struct RunOptions {
     pub progress: bool,
     /// Plain-line progress interval.
     pub interval: Duration,
+    /// Stop by then: no run starts that cannot reach its next checkpoint before it, and the
+    /// runs in flight checkpoint and stop when it comes.
+    pub deadline: Option<Instant>,
+    /// Learner updates per second of one worker, until the sweep has measured its own.
+    pub updates_per_sec: f64,
+    /// Run again the runs that failed before (else a recorded failure is a result).
+    pub retry_failed: bool,
 }
 
 /// What a sweep did.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct Summary {
-    /// Runs trained to the end in this call.
+    /// Runs trained to the end and sealed in this call.
     pub ran: usize,
     /// Runs already DONE.
     pub skipped: usize,
-    /// Runs that failed (panic, divergence, I/O).
-    pub failed: usize,
-    /// Runs stopped by Ctrl-C (left partial, redone next time).
-    pub interrupted: usize,
+    /// Runs that failed in this call (panic, divergence, I/O), with their labels.
+    pub failed: Vec<String>,
+    /// Runs that had failed before and were not retried.
+    pub failed_before: usize,
+    /// Runs stopped (deadline or signal) with a checkpoint, to be continued.
+    pub checkpointed: usize,
+    /// Runs not started because of the deadline or a signal.
+    pub not_started: usize,
     /// Runs another process was running (or finished meanwhile).
     pub elsewhere: usize,
+    /// Learner updates still to do in the runs not done (checkpoints counted).
+    pub updates_left: u64,
+    /// Learner updates made in this call.
+    pub updates_done: u64,
 }
+
+/// Learner updates of `cfg`'s training episodes `from..to`.
+pub fn updates_between(cfg: &Config, from: usize, to: usize) -> u64 {
+    let steps = cfg.env.steps_per_episode;
+    let learning = |episode: usize| (episode * steps).saturating_sub(cfg.learning_starts());
+    ((learning(to) - learning(from)) * cfg.train.updates_per_step) as u64
+}
+
+/// The episode a run continues from: its checkpoint's, or 0.
+pub fn resume_episode(experiment_dir: &Path, id: &str) -> usize {
+    checkpoint::next_episode(&checkpoint_path(experiment_dir, id)).unwrap_or(0)
+}
+
+/// The first episode count after `from` at which `cfg`'s run writes a checkpoint.
+fn next_checkpoint(cfg: &Config, from: usize) -> usize {
+    let (every, episodes) = (cfg.train.checkpoint_every, cfg.train.episodes);
+    from.checked_div(every)
+        .map_or(episodes, |k| ((k + 1) * every).min(episodes))
+}
+
+/// Seconds of work a worker needs per training episode besides its updates (environment,
+/// acting, recording), measured: well under 1 % of an episode with 200 updates.
+const EPISODE_OVERHEAD_SECS: f64 = 0.004;
 
 /// The code that produced a run: crate version, git commit and the build's CPU features.
 pub fn code_version() -> serde_json::Value {
@@ -68,6 +110,9 @@ pub fn code_version() -> serde_json::Value {
         ("avx2", cfg!(target_feature = "avx2")),
         ("fma", cfg!(target_feature = "fma")),
         ("avx512f", cfg!(target_feature = "avx512f")),
+        ("avx512bw", cfg!(target_feature = "avx512bw")),
+        ("avx512vl", cfg!(target_feature = "avx512vl")),
+        ("avx512bf16", cfg!(target_feature = "avx512bf16")),
     ]
     .into_iter()
     .filter_map(|(n, on)| on.then_some(n))
@@ -80,10 +125,12 @@ pub fn code_version() -> serde_json::Value {
     })
 }
 
-/// Forwards to the MCAP writer, collects the curve, and reports progress.
+/// Forwards to the MCAP writer, collects the curve, writes checkpoints and reports progress.
 struct RunRecorder<'a> {
+    run_id: &'a str,
     mcap: McapRecorder,
     episodes: Vec<EpisodeRecord>,
+    checkpoint: PathBuf,
     on_episode: &'a (dyn Fn(&EpisodeRecord) + Sync),
 }
 
@@ -107,64 +154,104 @@ impl Recorder for RunRecorder<'_> {
     fn log(&mut self, level: Level, message: &str) -> anyhow::Result<()> {
         self.mcap.log(level, message)
     }
+    fn checkpoint(&mut self, state: &TrainingState) -> anyhow::Result<()> {
+        let mcap = self
+            .mcap
+            .position()
+            .context("a checkpoint after the MCAP file was opened")?;
+        let c = CheckpointRef {
+            run_id: self.run_id,
+            training: state,
+            episodes: &self.episodes,
+            mcap: &mcap,
+        };
+        checkpoint::write(&self.checkpoint, &c)
+            .with_context(|| format!("cannot write {}", self.checkpoint.display()))
+    }
 }
 
 /// How a single run ended.
 enum Outcome {
     Done,
     Failed(String),
-    Interrupted,
+    /// Stopped with a checkpoint, to be continued.
+    Stopped,
 }
 
-/// Trains, evaluates and seals one run in `dir` (emptied first).
+/// Trains, evaluates and seals one run in `dir` (emptied first), from its checkpoint if it
+/// has a valid one. Every file it writes is a pure function of the config: a run resumed from
+/// a checkpoint ends byte-identical to one that never stopped.
 fn execute(
     run: &PlannedRun,
     experiment: &str,
     dir: &RunDir,
+    checkpoint_file: &Path,
     stop: &AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> anyhow::Result<Outcome> {
+    let cfg: &Config = &run.config;
+    let resumed = match checkpoint::read(checkpoint_file, &run.id) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("run {}: checkpoint not used, starting over: {e}", run.id);
+            checkpoint::remove(checkpoint_file)?;
+            None
+        }
+    };
     dir.reset()
         .with_context(|| format!("cannot prepare {}", dir.path.display()))?;
-    let cfg: &Config = &run.config;
     let meta = json!({
         "id": run.id,
         "experiment": experiment,
         "variant": run.variant,
         "cell": run.cell.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<serde_json::Map<_, _>>(),
-        "code": code_version(),
-        "config": cfg.to_value(),
+        "config": cfg.recorded(),
     });
     write_atomic(
         &dir.file("config.json"),
         serde_json::to_string_pretty(&meta)?.as_bytes(),
     )?;
-    let mcap = McapRecorder::create(&dir.file("episodes.mcap"), cfg)?;
-    let mut rec = RunRecorder {
-        mcap,
-        episodes: Vec::with_capacity(cfg.train.episodes),
-        on_episode,
-    };
-    rec.log(
-        Level::Info,
-        &format!("run {} started: {}", run.id, run.label()),
-    )?;
-    let trained = match train(cfg, &mut rec, stop) {
-        Ok(t) => t,
-        Err(TrainError::Interrupted { episode }) => {
-            rec.log(Level::Warning, &format!("interrupted in episode {episode}"))?;
-            rec.mcap.finish()?;
-            return Ok(Outcome::Interrupted);
+    let (state, mut rec) = match resumed {
+        Some(c) => (
+            c.training,
+            RunRecorder {
+                run_id: &run.id,
+                mcap: McapRecorder::resume(cfg, c.mcap),
+                episodes: c.episodes,
+                checkpoint: checkpoint_file.to_path_buf(),
+                on_episode,
+            },
+        ),
+        None => {
+            let mut rec = RunRecorder {
+                run_id: &run.id,
+                mcap: McapRecorder::new(cfg),
+                episodes: Vec::with_capacity(cfg.train.episodes),
+                checkpoint: checkpoint_file.to_path_buf(),
+                on_episode,
+            };
+            rec.log(
+                Level::Info,
+                &format!("run {} started: {}", run.id, run.label()),
+            )?;
+            (TrainingState::new(cfg), rec)
         }
+    };
+    let trained = match train(cfg, state, &mut rec, stop) {
+        Ok(t) => t,
+        Err(TrainError::Interrupted { .. }) => return Ok(Outcome::Stopped),
         Err(e @ TrainError::Diverged { .. }) => {
             let reason = e.to_string();
             rec.log(Level::Error, &reason)?;
+            rec.mcap.open(&dir.file("episodes.mcap"))?;
             rec.mcap.finish()?;
             write_episodes(&dir.file("episodes.parquet"), &rec.episodes)?;
+            checkpoint::remove(checkpoint_file)?;
             return Ok(Outcome::Failed(reason));
         }
         Err(TrainError::Record(e)) => return Err(e),
     };
+    rec.mcap.open(&dir.file("episodes.mcap"))?;
     let mut actor = trained.agent.actor().clone();
     let mut evals = Vec::new();
     for &p in &cfg.eval.p {
@@ -186,7 +273,8 @@ fn execute(
     write_eval(&dir.file("eval.parquet"), &evals)?;
     save_weights(&dir.path, &trained.agent)?;
     rec.mcap.finish()?;
-    dir.mark_done(&RUN_FILES)?;
+    dir.mark_done(&RECORD_FILES, &HEAVY_FILES, code_version())?;
+    checkpoint::remove(checkpoint_file)?;
     Ok(Outcome::Done)
 }
 
@@ -196,152 +284,315 @@ struct PlainProgress {
     interval: Duration,
 }
 
-/// Runs every planned run that is not DONE, `opts.jobs` at a time. Raise `stop` to end early:
-/// runs in flight stop at their next episode and stay partial.
+/// Updates and busy seconds measured across the workers, for the deadline's estimates.
+struct Throughput {
+    updates: AtomicU64,
+    micros: AtomicU64,
+    fallback: f64,
+}
+
+impl Throughput {
+    fn rate(&self) -> f64 {
+        let (u, us) = (
+            self.updates.load(Ordering::Relaxed),
+            self.micros.load(Ordering::Relaxed),
+        );
+        // Trust a measurement once it covers a few thousand updates.
+        if u >= 5000 && us > 0 {
+            u as f64 / (us as f64 / 1e6)
+        } else {
+            self.fallback
+        }
+    }
+}
+
+/// Runs every planned run that is not DONE (nor FAILED, unless `retry_failed`), `opts.jobs`
+/// at a time, each from its checkpoint if it has one. Raise `stop` (or reach the deadline)
+/// to end early: runs in flight write a checkpoint at their next episode and stop.
 pub fn run_all(
     runs: &[PlannedRun],
     experiment: &str,
     opts: &RunOptions,
     stop: &AtomicBool,
 ) -> anyhow::Result<Summary> {
-    std::fs::create_dir_all(&opts.experiment_dir)
-        .with_context(|| format!("cannot create {}", opts.experiment_dir.display()))?;
-    let todo: Vec<&PlannedRun> = runs
-        .iter()
-        .filter(|r| RunDir::new(&opts.experiment_dir, &r.id).state() != RunState::Done)
-        .collect();
-    let skipped = runs.len() - todo.len();
-    let total_episodes: u64 = todo.iter().map(|r| r.config.train.episodes as u64).sum();
+    let exp_dir = &opts.experiment_dir;
+    std::fs::create_dir_all(exp_dir)
+        .with_context(|| format!("cannot create {}", exp_dir.display()))?;
+    let mut summary = Summary::default();
+    let mut todo: Vec<&PlannedRun> = Vec::new();
+    for r in runs {
+        match RunDir::new(exp_dir, &r.id).state() {
+            RunState::Done => {
+                summary.skipped += 1;
+                // A run killed between sealing and removing its checkpoint.
+                checkpoint::remove(&checkpoint_path(exp_dir, &r.id))?;
+            }
+            RunState::Failed(_) if !opts.retry_failed => summary.failed_before += 1,
+            _ => todo.push(r),
+        }
+    }
+    todo.sort_by_key(|r| r.config.seed);
+    let left = |r: &PlannedRun| {
+        let c = &r.config;
+        updates_between(c, resume_episode(exp_dir, &r.id), c.train.episodes)
+            + c.train.episodes as u64
+    };
+    let total_work: u64 = todo.iter().map(|r| left(r)).sum();
 
     let multi = MultiProgress::with_draw_target(if opts.progress {
         ProgressDrawTarget::stderr()
     } else {
         ProgressDrawTarget::hidden()
     });
-    let overall = multi.add(ProgressBar::new(total_episodes));
+    let overall = multi.add(ProgressBar::new(total_work));
     overall.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {percent:>3}% episodes, {msg} ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {percent:>3}% of the updates, {msg} ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     overall.set_prefix(format!(
-        "{experiment}: {} runs to do, {skipped} done",
-        todo.len()
+        "{experiment}: {} runs to do, {} done",
+        todo.len(),
+        summary.skipped
     ));
     let done_runs = AtomicUsize::new(0);
-    let failed = AtomicUsize::new(0);
-    let interrupted = AtomicUsize::new(0);
+    let failed = Mutex::new(Vec::new());
+    let checkpointed = AtomicUsize::new(0);
+    let not_started = AtomicUsize::new(0);
     let elsewhere = AtomicUsize::new(0);
     let plain = PlainProgress {
         last: Mutex::new(Instant::now()),
         interval: opts.interval,
     };
+    let throughput = Throughput {
+        updates: AtomicU64::new(0),
+        micros: AtomicU64::new(0),
+        fallback: opts.updates_per_sec,
+    };
     let started = Instant::now();
+    let finished = AtomicBool::new(false);
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
         .build()?;
-    pool.install(|| {
-        todo.par_iter().with_max_len(1).for_each(|run| {
-            if stop.load(Ordering::Relaxed) {
-                interrupted.fetch_add(1, Ordering::Relaxed);
-                return;
-            }
-            let dir = RunDir::new(&opts.experiment_dir, &run.id);
-            // Several processes may share the results directory: one claim per run, and a
-            // run that another process finished while this one waited is not redone.
-            let _claim = match dir.try_claim() {
-                Ok(Some(claim)) if dir.state() != RunState::Done => claim,
-                Ok(_) => {
-                    elsewhere.fetch_add(1, Ordering::Relaxed);
+    std::thread::scope(|scope| {
+        if let Some(deadline) = opts.deadline {
+            // The deadline raises the same flag as a signal.
+            let finished = &finished;
+            scope.spawn(move || {
+                while !finished.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
+                    if Instant::now() >= deadline {
+                        stop.store(true, Ordering::SeqCst);
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            });
+        }
+        pool.install(|| {
+            // One queue, taken in order by every worker: seeds outermost, so that a sweep
+            // stopped part-way has covered every cell with its first seeds.
+            let next = AtomicUsize::new(0);
+            let take = || todo.get(next.fetch_add(1, Ordering::Relaxed)).copied();
+            rayon::broadcast(|_| std::iter::from_fn(take).for_each(|run| {
+                let cfg = &run.config;
+                let from = resume_episode(exp_dir, &run.id);
+                let fits_before_deadline = opts.deadline.is_none_or(|deadline| {
+                    let to = next_checkpoint(cfg, from);
+                    let secs = updates_between(cfg, from, to) as f64 / throughput.rate()
+                        + (to - from) as f64 * EPISODE_OVERHEAD_SECS;
+                    Instant::now() + Duration::from_secs_f64(secs) <= deadline
+                });
+                if stop.load(Ordering::Relaxed) || !fits_before_deadline {
+                    not_started.fetch_add(1, Ordering::Relaxed);
                     return;
                 }
-                Err(e) => {
-                    failed.fetch_add(1, Ordering::Relaxed);
-                    multi.suspend(|| eprintln!("run {}: cannot claim it: {e}", run.id));
-                    return;
-                }
-            };
-            let bar = multi.add(ProgressBar::new(run.config.train.episodes as u64));
-            bar.set_style(
-                ProgressStyle::with_template("  {prefix:<32} ep {pos:>5}/{len} {msg}")
-                    .expect("valid template"),
-            );
-            bar.set_prefix(run.label());
-            let on_episode = |r: &EpisodeRecord| {
-                bar.set_position(r.episode as u64 + 1);
-                bar.set_message(format!("R {:>9.2}  R_f {:>9.2}", r.return_, r.return_final));
-                overall.inc(1);
-                if !opts.progress {
-                    let mut last = plain.last.lock().expect("progress lock");
-                    if last.elapsed() >= plain.interval {
-                        *last = Instant::now();
-                        let pct = 100.0 * overall.position() as f64 / total_episodes.max(1) as f64;
-                        let eta = overall.eta().as_secs();
-                        eprintln!(
-                            "[{:>6.0} s] {pct:5.1}% episodes, ETA {}m{:02}s; {} ep {}/{} R_f {:.2}",
-                            started.elapsed().as_secs_f64(),
-                            eta / 60,
-                            eta % 60,
-                            run.label(),
-                            r.episode + 1,
-                            run.config.train.episodes,
-                            r.return_final
-                        );
+                let dir = RunDir::new(exp_dir, &run.id);
+                // Several processes may share the results directory: one claim per run, and a
+                // run that another process finished while this one waited is not redone.
+                let _claim = match dir.try_claim() {
+                    Ok(Some(claim)) if dir.state() != RunState::Done => claim,
+                    Ok(_) => {
+                        elsewhere.fetch_add(1, Ordering::Relaxed);
+                        return;
+                    }
+                    Err(e) => {
+                        failed.lock().expect("lock").push(run.label());
+                        multi.suspend(|| eprintln!("run {}: cannot claim it: {e}", run.id));
+                        return;
+                    }
+                };
+                let bar = multi.add(ProgressBar::new(cfg.train.episodes as u64));
+                bar.set_style(
+                    ProgressStyle::with_template("  {prefix:<32} ep {pos:>5}/{len} {msg}")
+                        .expect("valid template"),
+                );
+                bar.set_prefix(run.label());
+                bar.set_position(from as u64);
+                let run_started = Mutex::new(Instant::now());
+                let on_episode = |r: &EpisodeRecord| {
+                    bar.set_position(r.episode as u64 + 1);
+                    bar.set_message(format!("R {:>9.2}  R_f {:>9.2}", r.return_, r.return_final));
+                    overall.inc(r.updates as u64 + 1);
+                    if r.updates > 0 {
+                        let mut since = run_started.lock().expect("lock");
+                        throughput.updates.fetch_add(r.updates as u64, Ordering::Relaxed);
+                        throughput
+                            .micros
+                            .fetch_add(since.elapsed().as_micros() as u64, Ordering::Relaxed);
+                        *since = Instant::now();
+                    } else {
+                        *run_started.lock().expect("lock") = Instant::now();
+                    }
+                    if !opts.progress {
+                        let mut last = plain.last.lock().expect("progress lock");
+                        if last.elapsed() >= plain.interval {
+                            *last = Instant::now();
+                            let pct =
+                                100.0 * overall.position() as f64 / total_work.max(1) as f64;
+                            let eta = overall.eta().as_secs();
+                            eprintln!(
+                                "[{:>6.0} s] {pct:5.1}% of the updates, ETA {}m{:02}s; {} ep {}/{} R_f {:.2}",
+                                started.elapsed().as_secs_f64(),
+                                eta / 60,
+                                eta % 60,
+                                run.label(),
+                                r.episode + 1,
+                                cfg.train.episodes,
+                                r.return_final
+                            );
+                        }
+                    }
+                };
+                let checkpoint_file = checkpoint_path(exp_dir, &run.id);
+                let result = catch_unwind(AssertUnwindSafe(|| {
+                    execute(run, experiment, &dir, &checkpoint_file, stop, &on_episode)
+                }));
+                let outcome = match result {
+                    Ok(Ok(o)) => o,
+                    Ok(Err(e)) => Outcome::Failed(format!("{e:#}")),
+                    Err(panic) => {
+                        let what = panic
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()));
+                        Outcome::Failed(format!(
+                            "panicked: {}",
+                            what.unwrap_or_else(|| "unknown panic".into())
+                        ))
+                    }
+                };
+                match outcome {
+                    Outcome::Done => {
+                        done_runs.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Outcome::Stopped => {
+                        checkpointed.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Outcome::Failed(reason) => {
+                        failed.lock().expect("lock").push(run.label());
+                        let _ = std::fs::create_dir_all(&dir.path);
+                        let _ = dir.mark_failed(&reason);
+                        multi.suspend(|| {
+                            eprintln!("run {} ({}) failed: {reason}", run.id, run.label())
+                        });
                     }
                 }
-            };
-            let result = catch_unwind(AssertUnwindSafe(|| {
-                execute(run, experiment, &dir, stop, &on_episode)
-            }));
-            let outcome = match result {
-                Ok(Ok(o)) => o,
-                Ok(Err(e)) => Outcome::Failed(format!("{e:#}")),
-                Err(panic) => {
-                    let what = panic
-                        .downcast_ref::<String>()
-                        .cloned()
-                        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()));
-                    Outcome::Failed(format!(
-                        "panicked: {}",
-                        what.unwrap_or_else(|| "unknown panic".into())
-                    ))
-                }
-            };
-            match outcome {
-                Outcome::Done => {
-                    done_runs.fetch_add(1, Ordering::Relaxed);
-                }
-                Outcome::Interrupted => {
-                    interrupted.fetch_add(1, Ordering::Relaxed);
-                }
-                Outcome::Failed(reason) => {
-                    failed.fetch_add(1, Ordering::Relaxed);
-                    let _ = std::fs::create_dir_all(&dir.path);
-                    let _ = dir.mark_failed(&reason);
-                    multi
-                        .suspend(|| eprintln!("run {} ({}) failed: {reason}", run.id, run.label()));
-                }
-            }
-            overall.set_message(format!(
-                "{} finished, {} failed",
-                done_runs.load(Ordering::Relaxed),
-                failed.load(Ordering::Relaxed)
-            ));
-            bar.finish_and_clear();
-        })
+                overall.set_message(format!(
+                    "{} finished, {} failed",
+                    done_runs.load(Ordering::Relaxed),
+                    failed.lock().expect("lock").len()
+                ));
+                bar.finish_and_clear();
+            }))
+        });
+        finished.store(true, Ordering::Relaxed);
     });
     overall.finish_and_clear();
-    Ok(Summary {
-        ran: done_runs.into_inner(),
-        skipped,
-        failed: failed.into_inner(),
-        interrupted: interrupted.into_inner(),
-        elsewhere: elsewhere.into_inner(),
-    })
+    summary.ran = done_runs.into_inner();
+    summary.failed = failed.into_inner().expect("lock");
+    summary.checkpointed = checkpointed.into_inner();
+    summary.not_started = not_started.into_inner();
+    summary.elsewhere = elsewhere.into_inner();
+    summary.updates_done = throughput.updates.into_inner();
+    summary.updates_left = runs
+        .iter()
+        .filter(|r| match RunDir::new(exp_dir, &r.id).state() {
+            RunState::Done => false,
+            RunState::Failed(_) => opts.retry_failed,
+            _ => true,
+        })
+        .map(|r| {
+            let c = &r.config;
+            updates_between(c, resume_episode(exp_dir, &r.id), c.train.episodes)
+        })
+        .sum();
+    Ok(summary)
 }
 
 /// `results/<experiment>` under `results`.
 pub fn experiment_dir(results: &Path, experiment: &str) -> PathBuf {
     results.join(experiment)
+}
+
+/// A sealed run as its `config.json` describes it: enough to run it again.
+#[derive(Debug, Clone)]
+pub struct RecordedRun {
+    /// The run (id, config, variant, cell).
+    pub run: PlannedRun,
+    /// The experiment it belongs to.
+    pub experiment: String,
+}
+
+/// Reads `config.json` of the run directory `dir`, checking that the config it holds still
+/// gives the run's id.
+pub fn read_recorded(dir: &Path) -> anyhow::Result<RecordedRun> {
+    let path = dir.join("config.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let meta: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let config: Config = serde_json::from_value(meta["config"].clone())
+        .with_context(|| format!("{}: `config` is no valid config", path.display()))?;
+    let id = meta["id"].as_str().unwrap_or_default().to_string();
+    let derived = super::plan::run_id(&config);
+    anyhow::ensure!(
+        id == derived,
+        "{}: its config gives run id {derived}, not the recorded {id}",
+        path.display()
+    );
+    let cell = meta["cell"]
+        .as_object()
+        .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+        .unwrap_or_default();
+    Ok(RecordedRun {
+        run: PlannedRun {
+            id,
+            config,
+            variant: meta["variant"].as_str().map(str::to_string),
+            cell,
+        },
+        experiment: meta["experiment"].as_str().unwrap_or_default().to_string(),
+    })
+}
+
+/// Runs `recorded` from scratch into `dir`, exactly as a sweep would (no checkpoint kept).
+pub fn run_into(recorded: &RecordedRun, dir: &RunDir) -> anyhow::Result<()> {
+    let checkpoint_file = dir.path.with_extension("checkpoint");
+    let never = AtomicBool::new(false);
+    let quiet = |_: &EpisodeRecord| {};
+    match execute(
+        &recorded.run,
+        &recorded.experiment,
+        dir,
+        &checkpoint_file,
+        &never,
+        &quiet,
+    )? {
+        Outcome::Done => Ok(()),
+        Outcome::Failed(reason) => anyhow::bail!("the run failed: {reason}"),
+        Outcome::Stopped => anyhow::bail!("the run stopped"),
+    }
 }

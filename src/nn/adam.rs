@@ -30,7 +30,7 @@ impl Default for AdamConfig {
 }
 
 /// The optimiser state of one parameter vector.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Adam<T> {
     cfg: AdamConfig,
     steps: u64,

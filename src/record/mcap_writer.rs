@@ -8,11 +8,11 @@ use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
-use std::time::Instant;
 
 use anyhow::Context;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use super::schemas;
@@ -21,19 +21,52 @@ use crate::train::{EpisodeRecord, EvalEpisode, Level, Recorder, StepRecord, Traj
 /// Target positions kept in the trail line of the 3D scene.
 const TRAIL: usize = 30;
 
-struct Channels {
-    episode: u16,
-    eval: u16,
-    trajectory: u16,
-    scene: u16,
-    transform: u16,
-    log: u16,
+/// The topics, in the order their channels are created.
+#[derive(Debug, Clone, Copy)]
+enum Topic {
+    Episode,
+    Eval,
+    Trajectory,
+    Scene,
+    Transform,
+    Log,
 }
 
-/// Writes the MCAP file of one run.
+/// One encoded message, kept until the file is opened.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Message {
+    topic: u8,
+    sequence: u32,
+    log_time: u64,
+    data: Vec<u8>,
+}
+
+/// How far a recorder has got: the messages so far and its counters. A checkpoint stores it;
+/// [`McapRecorder::resume`] continues from it, and the file ends up byte for byte the file an
+/// uninterrupted run writes.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct McapPosition {
+    messages: Vec<Message>,
+    sequence: u32,
+    eval_episodes_written: u64,
+    clock_ns: u64,
+}
+
+/// Where messages go: memory until [`McapRecorder::open`], then the file.
+enum Output {
+    Memory(Vec<Message>),
+    File {
+        writer: Box<Writer<BufWriter<File>>>,
+        channels: [u16; 6],
+    },
+}
+
+/// Writes the MCAP file of one run. It keeps the messages in memory until it is opened (a run
+/// opens it when training has ended), so that a killed run's stream survives in its checkpoint
+/// and the file is only ever written whole, from the start.
 pub struct McapRecorder {
-    writer: Writer<BufWriter<File>>,
-    ch: Channels,
+    out: Output,
+    config: Value,
     sequence: u32,
     episode_ns: u64,
     step_ns: u64,
@@ -41,7 +74,21 @@ pub struct McapRecorder {
     train_p: f64,
     eval_episodes_written: u64,
     clock_ns: u64,
-    last_wall: Instant,
+}
+
+fn write_message(
+    writer: &mut Writer<BufWriter<File>>,
+    channel: u16,
+    m: &Message,
+) -> anyhow::Result<()> {
+    let header = MessageHeader {
+        channel_id: channel,
+        sequence: m.sequence,
+        log_time: m.log_time,
+        publish_time: m.log_time,
+    };
+    writer.write_to_known_channel(&header, &m.data)?;
+    Ok(())
 }
 
 fn stamp(ns: u64) -> Value {
@@ -58,15 +105,54 @@ fn round(v: f64) -> f64 {
 }
 
 impl McapRecorder {
+    /// A recorder for a run of `config` that keeps its messages in memory for now.
+    pub fn new(config: &crate::config::Config) -> Self {
+        Self::resume(config, McapPosition::default())
+    }
+
+    /// A recorder that continues from `position`.
+    pub fn resume(config: &crate::config::Config, position: McapPosition) -> Self {
+        let step_ns = (config.env.dt * 1e9).round() as u64;
+        Self {
+            out: Output::Memory(position.messages),
+            config: config.recorded(),
+            sequence: position.sequence,
+            episode_ns: step_ns * config.env.steps_per_episode as u64,
+            step_ns,
+            train_episodes: config.train.episodes as u64,
+            train_p: config.env.p,
+            eval_episodes_written: position.eval_episodes_written,
+            clock_ns: position.clock_ns,
+        }
+    }
+
     /// Creates `path` and writes the run's resolved config as the `config` metadata record.
     pub fn create(path: &Path, config: &crate::config::Config) -> anyhow::Result<Self> {
-        let (train_episodes, steps, dt) = (
-            config.train.episodes,
-            config.env.steps_per_episode,
-            config.env.dt,
-        );
-        let train_p = config.env.p;
-        let config = config.to_value();
+        let mut rec = Self::new(config);
+        rec.open(path)?;
+        Ok(rec)
+    }
+
+    /// Where the recorder stands, while its messages are still in memory.
+    pub fn position(&self) -> Option<McapPosition> {
+        match &self.out {
+            Output::Memory(messages) => Some(McapPosition {
+                messages: messages.clone(),
+                sequence: self.sequence,
+                eval_episodes_written: self.eval_episodes_written,
+                clock_ns: self.clock_ns,
+            }),
+            Output::File { .. } => None,
+        }
+    }
+
+    /// Creates `path` with the schemas, channels and the `config` metadata record, writes the
+    /// messages kept so far, and sends every later message straight to it.
+    pub fn open(&mut self, path: &Path) -> anyhow::Result<()> {
+        let Output::Memory(messages) = &mut self.out else {
+            anyhow::bail!("the MCAP file of this run is already open");
+        };
+        let messages = std::mem::take(messages);
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         let options = WriteOptions::new()
@@ -79,53 +165,58 @@ impl McapRecorder {
                 writer.add_schema(schema, "jsonschema", serde_json::to_vec(&body)?.as_slice())?;
             Ok(writer.add_channel(id, topic, "json", &BTreeMap::new())?)
         };
-        let ch = Channels {
-            episode: channel("/episode", "auvtrack.Episode", schemas::episode())?,
-            eval: channel("/eval", "auvtrack.Evaluation", schemas::evaluation())?,
-            trajectory: channel("/trajectory", "auvtrack.Step", schemas::step())?,
-            scene: channel("/scene", "foxglove.SceneUpdate", schemas::scene_update())?,
-            transform: channel("/tf", "foxglove.FrameTransform", schemas::frame_transform())?,
-            log: channel("/log", "foxglove.Log", schemas::log())?,
-        };
+        // In the order of `Topic`.
+        let channels = [
+            channel("/episode", "auvtrack.Episode", schemas::episode())?,
+            channel("/eval", "auvtrack.Evaluation", schemas::evaluation())?,
+            channel("/trajectory", "auvtrack.Step", schemas::step())?,
+            channel("/scene", "foxglove.SceneUpdate", schemas::scene_update())?,
+            channel("/tf", "foxglove.FrameTransform", schemas::frame_transform())?,
+            channel("/log", "foxglove.Log", schemas::log())?,
+        ];
         let mut metadata = BTreeMap::new();
-        metadata.insert("config".to_string(), serde_json::to_string(&config)?);
+        metadata.insert("config".to_string(), serde_json::to_string(&self.config)?);
         writer.write_metadata(&Metadata {
             name: "config".into(),
             metadata,
         })?;
-        let step_ns = (dt * 1e9).round() as u64;
-        Ok(Self {
-            writer,
-            ch,
-            sequence: 0,
-            episode_ns: step_ns * steps as u64,
-            step_ns,
-            train_episodes: train_episodes as u64,
-            train_p,
-            eval_episodes_written: 0,
-            clock_ns: 0,
-            last_wall: Instant::now(),
-        })
+        for m in &messages {
+            write_message(&mut writer, channels[m.topic as usize], m)?;
+        }
+        self.out = Output::File {
+            writer: Box::new(writer),
+            channels,
+        };
+        Ok(())
     }
 
-    fn write(&mut self, channel: u16, ns: u64, message: &Value) -> anyhow::Result<()> {
+    fn write(&mut self, topic: Topic, ns: u64, message: &Value) -> anyhow::Result<()> {
         self.sequence += 1;
-        let header = MessageHeader {
-            channel_id: channel,
+        self.clock_ns = self.clock_ns.max(ns);
+        let m = Message {
+            topic: topic as u8,
             sequence: self.sequence,
             log_time: ns,
-            publish_time: ns,
+            data: serde_json::to_vec(message)?,
         };
-        self.clock_ns = self.clock_ns.max(ns);
-        self.writer
-            .write_to_known_channel(&header, &serde_json::to_vec(message)?)?;
+        match &mut self.out {
+            Output::Memory(messages) => messages.push(m),
+            Output::File { writer, channels } => {
+                write_message(writer, channels[m.topic as usize], &m)?
+            }
+        }
         Ok(())
     }
 
-    /// Writes the summary, indexes and footer.
-    pub fn finish(mut self) -> anyhow::Result<()> {
-        self.writer.finish()?;
-        Ok(())
+    /// Writes the summary, indexes and footer (opening the file first if needed).
+    pub fn finish(self) -> anyhow::Result<()> {
+        match self.out {
+            Output::File { mut writer, .. } => {
+                writer.finish()?;
+                Ok(())
+            }
+            Output::Memory(_) => anyhow::bail!("finish: the MCAP file was never opened"),
+        }
     }
 
     fn scene(&self, ns: u64, s: &StepRecord, trail: &VecDeque<[f64; 2]>) -> Value {
@@ -151,16 +242,21 @@ impl McapRecorder {
 
 impl Recorder for McapRecorder {
     fn episode(&mut self, r: &EpisodeRecord) -> anyhow::Result<()> {
+        // The sampler's fields sit beside the others, as in episodes.parquet.
         let mut msg = serde_json::to_value(r)?;
-        msg["wall_time_s"] = json!(self.last_wall.elapsed().as_secs_f64());
-        self.last_wall = Instant::now();
+        if let Some(Value::Object(sampler)) = msg.as_object_mut().and_then(|m| m.remove("sampler"))
+        {
+            msg.as_object_mut()
+                .expect("a record is an object")
+                .extend(sampler);
+        }
         let ns = (r.episode as u64 + 1) * self.episode_ns - 1;
-        self.write(self.ch.episode, ns, &msg)
+        self.write(Topic::Episode, ns, &msg)
     }
 
     fn evaluation(&mut self, e: &EvalEpisode) -> anyhow::Result<()> {
         let ns = (self.train_episodes + self.eval_episodes_written) * self.episode_ns - 1;
-        self.write(self.ch.eval, ns, &serde_json::to_value(e)?)
+        self.write(Topic::Eval, ns, &serde_json::to_value(e)?)
     }
 
     fn trajectory(
@@ -186,16 +282,16 @@ impl Recorder for McapRecorder {
             msg["source"] = json!(kind);
             msg["episode"] = json!(episode);
             msg["p"] = json!(p.unwrap_or(self.train_p));
-            self.write(self.ch.trajectory, ns, &msg)?;
+            self.write(Topic::Trajectory, ns, &msg)?;
             if trail.len() == TRAIL {
                 trail.pop_front();
             }
             trail.push_back(s.target_position);
             let scene = self.scene(ns, s, &trail);
-            self.write(self.ch.scene, ns, &scene)?;
+            self.write(Topic::Scene, ns, &scene)?;
             let tf = json!({ "timestamp": stamp(ns), "parent_frame_id": "world", "child_frame_id": "auv",
                 "translation": point(s.auv_position), "rotation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } });
-            self.write(self.ch.transform, ns, &tf)?;
+            self.write(Topic::Transform, ns, &tf)?;
         }
         Ok(())
     }
@@ -208,6 +304,6 @@ impl Recorder for McapRecorder {
         };
         let ns = self.clock_ns;
         let msg = json!({ "timestamp": stamp(ns), "level": level, "message": message, "name": "auvtrack", "file": "", "line": 0 });
-        self.write(self.ch.log, ns, &msg)
+        self.write(Topic::Log, ns, &msg)
     }
 }

@@ -4,5 +4,5 @@ mod mcap_writer;
 mod parquet;
 pub mod schemas;
 
-pub use mcap_writer::McapRecorder;
+pub use mcap_writer::{McapPosition, McapRecorder};
 pub use parquet::{write_episodes, write_eval};

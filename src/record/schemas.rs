@@ -56,7 +56,6 @@ pub fn episode() -> Value {
             ("mean_abs_td", num_or_null()),
             ("priority_spread", num_or_null()),
             ("priority_entropy", num_or_null()),
-            ("wall_time_s", num()),
         ],
         true,
     );

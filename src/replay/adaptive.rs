@@ -10,7 +10,7 @@ use super::{
 };
 
 /// The adaptive sampler: raw `|delta| + eps` per slot, the tree holding their alpha-th powers.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Adaptive {
     tree: SumTree,
     raw: Vec<f64>,

@@ -53,11 +53,11 @@ impl Algorithm {
     }
 
     /// The sampler of this algorithm for a run of `episodes` episodes.
-    pub fn sampler(self, cfg: &ReplayConfig, episodes: usize) -> Box<dyn Sampler + Send> {
+    pub fn sampler(self, cfg: &ReplayConfig, episodes: usize) -> AnySampler {
         match self {
-            Algorithm::Ddpg => Box::new(Uniform::new()),
-            Algorithm::PerDdpg => Box::new(Prioritized::new(cfg, episodes)),
-            Algorithm::Aerdpg => Box::new(Adaptive::new(cfg, episodes)),
+            Algorithm::Ddpg => AnySampler::Uniform(Uniform::new()),
+            Algorithm::PerDdpg => AnySampler::Prioritized(Prioritized::new(cfg, episodes)),
+            Algorithm::Aerdpg => AnySampler::Adaptive(Adaptive::new(cfg, episodes)),
         }
     }
 }
@@ -69,7 +69,7 @@ impl std::fmt::Display for Algorithm {
 }
 
 /// The sampler's state at the end of an episode, for the training record.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct SamplerState {
     /// Priority exponent in force (None for uniform).
     pub alpha: Option<f64>,
@@ -108,8 +108,58 @@ pub trait Sampler {
     fn state(&self, len: usize) -> SamplerState;
 }
 
+/// One of the three samplers, as a value: a checkpoint stores it whole (priorities, alpha,
+/// beta, the running max priority).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum AnySampler {
+    /// DDPG's.
+    Uniform(Uniform),
+    /// PER-DDPG's.
+    Prioritized(Prioritized),
+    /// AERDPG's.
+    Adaptive(Adaptive),
+}
+
+impl AnySampler {
+    fn inner(&mut self) -> &mut dyn Sampler {
+        match self {
+            AnySampler::Uniform(s) => s,
+            AnySampler::Prioritized(s) => s,
+            AnySampler::Adaptive(s) => s,
+        }
+    }
+}
+
+impl Sampler for AnySampler {
+    fn on_insert(&mut self, slot: usize, len: usize) {
+        self.inner().on_insert(slot, len)
+    }
+    fn sample(
+        &mut self,
+        len: usize,
+        rng: &mut dyn Rng,
+        indices: &mut [usize],
+        weights: &mut [f32],
+    ) -> bool {
+        self.inner().sample(len, rng, indices, weights)
+    }
+    fn update(&mut self, indices: &[usize], td_errors: &[f32]) {
+        self.inner().update(indices, td_errors)
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.inner().begin_episode(episode)
+    }
+    fn state(&self, len: usize) -> SamplerState {
+        match self {
+            AnySampler::Uniform(s) => s.state(len),
+            AnySampler::Prioritized(s) => s.state(len),
+            AnySampler::Adaptive(s) => s.state(len),
+        }
+    }
+}
+
 /// Running mean of |delta| over the batches of one episode.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub(crate) struct TdMeter {
     sum: f64,
     count: usize,

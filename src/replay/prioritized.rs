@@ -36,7 +36,7 @@ pub(crate) fn importance_weights(
 
 /// `P(i) = p_i^alpha / sum_j p_j^alpha`, `p_i = |delta_i| + eps`, new slots at the running
 /// max priority, importance weights with beta annealed over training.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Prioritized {
     tree: SumTree,
     alpha: f64,

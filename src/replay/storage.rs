@@ -4,7 +4,7 @@ use crate::agent::Batch;
 use crate::env::{State, ACTION_DIM, STATE_DIM};
 
 /// Transitions (s, a, r, s'), overwritten oldest-first once full.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ReplayBuffer {
     capacity: usize,
     len: usize,

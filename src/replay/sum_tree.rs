@@ -1,7 +1,9 @@
 //! A binary sum tree in f64: O(log n) updates and prefix-sum search.
 
+use serde::{Deserialize, Serialize};
+
 /// Leaves hold non-negative weights; every inner node is the sum of its two children.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SumTree {
     leaves: usize,
     nodes: Vec<f64>,

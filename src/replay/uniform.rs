@@ -5,7 +5,7 @@ use rand::{Rng, RngExt};
 use super::{Sampler, SamplerState, TdMeter};
 
 /// Uniform sampling with replacement.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Uniform {
     td: TdMeter,
 }

@@ -8,4 +8,4 @@ pub use eval::{evaluate, ControllerReport, EvalEpisode, EvalOptions};
 pub use record::{
     EpisodeRecord, Level, MemoryRecorder, Recorder, StepRecord, Tee, TrajectorySource,
 };
-pub use training::{train, TrainError, Trained};
+pub use training::{train, TrainError, Trained, TrainingState};

@@ -1,11 +1,11 @@
 //! What the training loop and evaluations emit, and the sink they emit it to.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::replay::SamplerState;
 
 /// Summary of one training episode (SPEC §3 columns).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     /// 0-based training episode.
     pub episode: usize,
@@ -33,7 +33,6 @@ pub struct EpisodeRecord {
     /// Environment steps since training began, at the end of this episode.
     pub env_steps: usize,
     /// The replay sampler's state.
-    #[serde(flatten)]
     pub sampler: SamplerState,
 }
 
@@ -106,6 +105,10 @@ pub trait Recorder {
     ) -> anyhow::Result<()>;
     /// A log line.
     fn log(&mut self, level: Level, message: &str) -> anyhow::Result<()>;
+    /// Training can be resumed from `state` (between episodes): keep it if you want that.
+    fn checkpoint(&mut self, _state: &super::TrainingState) -> anyhow::Result<()> {
+        Ok(())
+    }
 }
 
 /// A recorder that keeps episode records in memory and ignores the rest.

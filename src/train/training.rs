@@ -2,13 +2,15 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use serde::{Deserialize, Serialize};
+
 use super::record::{EpisodeRecord, Level, Recorder, StepRecord, TrajectorySource};
 use crate::agent::{Batch, Ddpg};
 use crate::config::Config;
 use crate::env::{EpisodeSums, Policy, RandomPolicy, Start, TrackingEnv};
 use crate::fpmode::FlushDenormals;
-use crate::replay::ReplayBuffer;
-use crate::rng::{stream, Stream};
+use crate::replay::{AnySampler, ReplayBuffer, Sampler};
+use crate::rng::{stream, RunRng, Stream};
 
 /// Why training stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -58,105 +60,144 @@ impl UpdateStats {
     }
 }
 
-/// Trains one run of `cfg` (AERDPG, PER-DDPG or DDPG by `cfg.algorithm`), sending every
-/// episode to `recorder`. Returns early with an error if `stop` is raised or the learner
-/// diverges. The same config gives bit-identical results on any thread.
+/// Everything a run carries from one episode to the next, between episodes: the learner,
+/// the replay storage and its sampler, every random stream and the counters. A checkpoint
+/// is this value; training resumed from it continues exactly as if it had never stopped.
+#[derive(Serialize, Deserialize)]
+pub struct TrainingState {
+    /// The next episode to train (0-based).
+    pub next_episode: usize,
+    /// Environment steps taken.
+    pub env_steps: usize,
+    /// Gradient updates made.
+    pub updates: usize,
+    agent: Ddpg<f32>,
+    buffer: ReplayBuffer,
+    sampler: AnySampler,
+    explore_rng: RunRng,
+    replay_rng: RunRng,
+    env_rng: RunRng,
+    /// The reward terms of every buffer slot, for `train.relabel_kappa`.
+    slot_terms: Vec<EpisodeSums>,
+}
+
+impl TrainingState {
+    /// The state before episode 0 (Algorithm 1, line 1: initialise Q, mu, their targets and
+    /// the replay buffer).
+    pub fn new(cfg: &Config) -> Self {
+        let relabel = if cfg.train.relabel_kappa {
+            cfg.replay.capacity
+        } else {
+            0
+        };
+        Self {
+            next_episode: 0,
+            env_steps: 0,
+            updates: 0,
+            agent: Ddpg::new(cfg.agent.clone(), &mut stream(cfg.seed, Stream::Init)),
+            buffer: ReplayBuffer::new(cfg.replay.capacity),
+            sampler: cfg.algorithm.sampler(&cfg.replay, cfg.train.episodes),
+            explore_rng: stream(cfg.seed, Stream::Exploration),
+            replay_rng: stream(cfg.seed, Stream::Replay),
+            env_rng: stream(cfg.seed, Stream::Environment),
+            slot_terms: vec![EpisodeSums::default(); relabel],
+        }
+    }
+}
+
+/// Trains one run of `cfg` (AERDPG, PER-DDPG or DDPG by `cfg.algorithm`) from `state` (a
+/// fresh [`TrainingState::new`] or a checkpoint), sending every episode to `recorder` and a
+/// checkpoint every `train.checkpoint_every` episodes and when stopped. Returns early with an
+/// error if `stop` is raised or the learner diverges. The same config gives bit-identical
+/// results on any thread, resumed or not.
 pub fn train(
     cfg: &Config,
+    mut state: TrainingState,
     recorder: &mut dyn Recorder,
     stop: &AtomicBool,
 ) -> Result<Trained, TrainError> {
     let _fp = FlushDenormals::enable();
     let (a, t) = (&cfg.agent, &cfg.train);
-    let mut explore_rng = stream(cfg.seed, Stream::Exploration);
-    let mut replay_rng = stream(cfg.seed, Stream::Replay);
-    let mut env_rng = stream(cfg.seed, Stream::Environment);
-
-    // 1: initialise the critic Q and the actor mu (and their targets), and the replay buffer.
-    let mut agent = Ddpg::<f32>::new(a.clone(), &mut stream(cfg.seed, Stream::Init));
-    let mut buffer = ReplayBuffer::new(cfg.replay.capacity);
-    let mut sampler = cfg.algorithm.sampler(&cfg.replay, t.episodes);
+    let learning_starts = cfg.learning_starts();
+    let s = &mut state;
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut batch = Batch::zeros(a.batch_size);
     let mut indices = vec![0usize; a.batch_size];
     let mut weights = vec![1.0f32; a.batch_size];
-    let mut env_steps = 0usize;
-    let mut updates = 0usize;
     let mut trajectory = Vec::new();
-    // The reward terms of every buffer slot, for `train.relabel_kappa`.
-    let mut slot_terms = vec![
-        EpisodeSums::default();
-        if t.relabel_kappa {
-            cfg.replay.capacity
-        } else {
-            0
-        }
-    ];
 
     // 2: for each episode
-    for episode in 0..t.episodes {
+    for episode in s.next_episode..t.episodes {
         if stop.load(Ordering::Relaxed) {
+            recorder.checkpoint(s)?;
             return Err(TrainError::Interrupted { episode });
         }
         let kappa = cfg.env.kappa(episode);
-        sampler.begin_episode(episode);
+        s.sampler.begin_episode(episode);
         let record_steps = records_trajectory(episode, t.episodes, t.trajectory_every);
         trajectory.clear();
         let mut stats = UpdateStats::default();
 
         // 3: reset the initial state s_0
-        let mut state = env.reset(Start::Train, kappa, &mut env_rng);
+        let mut obs = env.reset(Start::Train, kappa, &mut s.env_rng);
         let start = env.eta().into();
         // 4: for each step
         while env.steps() < cfg.env.steps_per_episode {
             // 6: a_t = mu(s_t) + exploration noise (uniform random before learning starts)
-            let learning = env_steps >= t.learning_starts;
+            let learning = s.env_steps >= learning_starts;
             let action = if learning {
-                agent.act(&state, true, &mut explore_rng)
+                s.agent.act(&obs, true, &mut s.explore_rng)
             } else {
-                RandomPolicy.act(&state, &mut explore_rng)
+                RandomPolicy.act(&obs, &mut s.explore_rng)
             };
             // 7: observe r_t and s_{t+1}
-            let step = env.step(action, &mut env_rng);
+            let step = env.step(action, &mut s.env_rng);
             // 8: store (s_t, a_t, r_t, s_{t+1}); the learner sees the scaled reward
-            let slot = buffer.push(&state, action, a.reward_scale * step.reward, &step.state);
+            let slot = s
+                .buffer
+                .push(&obs, action, a.reward_scale * step.reward, &step.state);
             if t.relabel_kappa {
-                slot_terms[slot] = step.terms;
+                s.slot_terms[slot] = step.terms;
             }
-            sampler.on_insert(slot, buffer.len());
+            s.sampler.on_insert(slot, s.buffer.len());
             // 11-15: sample by P(j), update critic and actor, soft-update both targets
             if learning {
                 for _ in 0..t.updates_per_step {
-                    let weighted =
-                        sampler.sample(buffer.len(), &mut replay_rng, &mut indices, &mut weights);
-                    buffer.gather(&indices, &mut batch);
+                    let weighted = s.sampler.sample(
+                        s.buffer.len(),
+                        &mut s.replay_rng,
+                        &mut indices,
+                        &mut weights,
+                    );
+                    s.buffer.gather(&indices, &mut batch);
                     if t.relabel_kappa {
                         // r_j priced at this episode's kappa, as if collected now.
                         for (r, &j) in batch.rewards.iter_mut().zip(&indices) {
-                            let reward = cfg.env.episode_return(&slot_terms[j], kappa);
+                            let reward = cfg.env.episode_return(&s.slot_terms[j], kappa);
                             *r = (a.reward_scale * reward) as f32;
                         }
                     }
-                    let out = agent.update(&batch, weighted.then_some(&weights[..]));
+                    let out = s.agent.update(&batch, weighted.then_some(&weights[..]));
                     if !out.critic_loss.is_finite() {
-                        let what = format!("critic loss {} at update {updates}", out.critic_loss);
+                        let what =
+                            format!("critic loss {} at update {}", out.critic_loss, s.updates);
                         return Err(TrainError::Diverged { episode, what });
                     }
                     stats.critic_loss += out.critic_loss;
                     stats.actor_q += out.actor_q;
                     stats.count += 1;
-                    sampler.update(&indices, out.td_errors);
-                    updates += 1;
+                    s.sampler.update(&indices, out.td_errors);
+                    s.updates += 1;
                 }
             }
             if record_steps {
                 trajectory.push(step_record(&env, action, step.reward));
             }
-            state = step.state;
-            env_steps += 1;
+            obs = step.state;
+            s.env_steps += 1;
         }
 
-        if !agent.is_finite() {
+        if !s.agent.is_finite() {
             return Err(TrainError::Diverged {
                 episode,
                 what: "a network weight is not finite".into(),
@@ -175,22 +216,35 @@ pub fn train(
             critic_loss: UpdateStats::mean(stats.critic_loss, stats.count),
             actor_q: UpdateStats::mean(stats.actor_q, stats.count),
             updates: stats.count,
-            env_steps,
-            sampler: sampler.state(buffer.len()),
+            env_steps: s.env_steps,
+            sampler: s.sampler.state(s.buffer.len()),
         };
         recorder.episode(&record)?;
         if record_steps {
             recorder.trajectory(TrajectorySource::Training { episode }, start, &trajectory)?;
         }
+        s.next_episode = episode + 1;
+        if checkpoint_due(s.next_episode, t.episodes, t.checkpoint_every) {
+            recorder.checkpoint(s)?;
+        }
     }
     recorder.log(
         Level::Info,
         &format!(
-            "training finished: {} episodes, {updates} updates",
-            t.episodes
+            "training finished: {} episodes, {} updates",
+            t.episodes, s.updates
         ),
     )?;
-    Ok(Trained { agent, updates })
+    Ok(Trained {
+        updates: state.updates,
+        agent: state.agent,
+    })
+}
+
+/// A checkpoint after every `every`-th episode and after the last (so that a run killed
+/// while it evaluates or seals redoes only that); 0: only after the last.
+fn checkpoint_due(episodes_done: usize, episodes: usize, every: usize) -> bool {
+    episodes_done == episodes || (every > 0 && episodes_done.is_multiple_of(every))
 }
 
 /// Every `every`-th episode and the last one carry a step trajectory.

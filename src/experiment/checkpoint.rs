@@ -1,0 +1,120 @@
+//! Mid-run checkpoints: everything a run needs to continue, in one file beside its directory
+//! (`results/<experiment>/<run-id>.checkpoint`), written atomically and checked on reading.
+//!
+//! The file is a header (magic, the next episode, the SHA-256 of the body) and a postcard
+//! body: the run id, the training state (learner, optimisers, replay storage, sampler, every
+//! random stream), the episode records so far and the MCAP recorder's position.
+
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::fsutil::write_atomic;
+use crate::record::McapPosition;
+use crate::train::{EpisodeRecord, TrainingState};
+
+const MAGIC: &[u8; 8] = b"AUVCKPT1";
+const HEADER: usize = 8 + 8 + 32;
+
+/// A run's checkpoint, as read back.
+#[derive(Deserialize)]
+pub struct Checkpoint {
+    /// The run it belongs to.
+    pub run_id: String,
+    /// Where training stands.
+    pub training: TrainingState,
+    /// The episode records so far (`episodes.parquet` is written from them at the end).
+    pub episodes: Vec<EpisodeRecord>,
+    /// The MCAP stream so far.
+    pub mcap: McapPosition,
+}
+
+/// A checkpoint to write, borrowing what it stores (the same layout as [`Checkpoint`]).
+#[derive(Serialize)]
+pub struct CheckpointRef<'a> {
+    /// The run it belongs to.
+    pub run_id: &'a str,
+    /// Where training stands.
+    pub training: &'a TrainingState,
+    /// The episode records so far.
+    pub episodes: &'a [EpisodeRecord],
+    /// The MCAP stream so far.
+    pub mcap: &'a McapPosition,
+}
+
+/// `results/<experiment>/<run-id>.checkpoint`.
+pub fn checkpoint_path(experiment_dir: &Path, id: &str) -> PathBuf {
+    experiment_dir.join(format!("{id}.checkpoint"))
+}
+
+/// Writes `checkpoint` to `path` atomically: a reader (or a run killed meanwhile) sees the
+/// previous checkpoint or this one, whole.
+pub fn write(path: &Path, checkpoint: &CheckpointRef) -> anyhow::Result<()> {
+    let body = postcard::to_stdvec(checkpoint)?;
+    let mut bytes = Vec::with_capacity(HEADER + body.len());
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&(checkpoint.training.next_episode as u64).to_le_bytes());
+    bytes.extend_from_slice(&Sha256::digest(&body));
+    bytes.extend_from_slice(&body);
+    write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+/// The episode a checkpoint at `path` resumes from, from its header alone (None if there is
+/// no checkpoint or it is no checkpoint file).
+pub fn next_episode(path: &Path) -> Option<usize> {
+    use std::io::Read;
+    let mut header = [0u8; 16];
+    fs::File::open(path).ok()?.read_exact(&mut header).ok()?;
+    (&header[..8] == MAGIC).then(|| u64::from_le_bytes(header[8..16].try_into().unwrap()) as usize)
+}
+
+/// Why a checkpoint was not used.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// The file could not be read.
+    #[error("cannot read {0}: {1}")]
+    Io(PathBuf, io::Error),
+    /// Truncated, corrupted, of another format or of another run.
+    #[error("{0}: {1}")]
+    Invalid(PathBuf, String),
+}
+
+/// Reads the checkpoint of run `run_id` at `path`: None if there is none.
+pub fn read(path: &Path, run_id: &str) -> Result<Option<Checkpoint>, CheckpointError> {
+    let bytes = match fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(CheckpointError::Io(path.to_path_buf(), e)),
+    };
+    let invalid = |why: &str| CheckpointError::Invalid(path.to_path_buf(), why.to_string());
+    if bytes.len() < HEADER || &bytes[..8] != MAGIC {
+        return Err(invalid("not a checkpoint of this format"));
+    }
+    let body = &bytes[HEADER..];
+    if Sha256::digest(body)[..] != bytes[16..HEADER] {
+        return Err(invalid(
+            "its contents do not match their hash (truncated or corrupted)",
+        ));
+    }
+    let checkpoint: Checkpoint =
+        postcard::from_bytes(body).map_err(|e| invalid(&format!("cannot decode it: {e}")))?;
+    if checkpoint.run_id != run_id {
+        return Err(invalid(&format!(
+            "it belongs to run {}, not {run_id}",
+            checkpoint.run_id
+        )));
+    }
+    Ok(Some(checkpoint))
+}
+
+/// Removes the checkpoint at `path`, if any.
+pub fn remove(path: &Path) -> io::Result<()> {
+    match fs::remove_file(path) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
+    }
+}
