@@ -235,6 +235,28 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
             .unwrap()
             .contains("diverged"));
     }
+    // A recorded failure is a result: the next call skips it and exits 0 ...
+    let failed_at = std::fs::metadata(failed[0].join("FAILED"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let again = auvtrack("run", &spec, &results, &["--jobs", "2"]);
+    let text = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("0 sealed in this call, 6 done, 6 failed (0 in this call)"),
+        "{text}"
+    );
+    let modified = std::fs::metadata(failed[0].join("FAILED"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(modified, failed_at, "a failed run was redone");
+    // ... unless asked to retry, which fails again, as new failures of this call.
+    let retry = auvtrack("run", &spec, &results, &["--jobs", "2", "--retry-failed"]);
+    let text = String::from_utf8_lossy(&retry.stderr);
+    assert_eq!(retry.status.code(), Some(1), "{text}");
+    assert!(text.contains("6 failed (6 in this call, new: "), "{text}");
     // The plan says so, with the reason.
     let plan = auvtrack("plan", &spec, &results, &[]);
     let text = String::from_utf8_lossy(&plan.stdout);

@@ -213,8 +213,7 @@ fn smoke_sweep_as_a_slurm_array_equals_a_local_run_and_resumes_after_scancel() {
         .unwrap();
     assert!(st.success());
     slurm.wait_gone(&array);
-    // The report waits on afterok, which a cancelled task never satisfies.
-    let _ = slurm.cmd("scancel").arg(&report).status();
+    // The report runs once every task has ended (afterany), a cancelled one included.
     slurm.wait_gone(&report);
     let finished = done(&b);
     assert!(

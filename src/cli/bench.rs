@@ -25,6 +25,9 @@ enum Target {
     Replay,
     /// Size and cost of a paper-scale run's MCAP file (trajectories at the default cadence).
     Record,
+    /// Size and cost of a paper-scale run's largest checkpoint, and its share of the run at
+    /// `train.checkpoint_every`.
+    Checkpoint,
 }
 
 /// Arguments of `auvtrack bench`.
@@ -168,15 +171,14 @@ pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
     (out, secs * 1e6)
 }
 
-/// Writes the MCAP file of a run of `cfg` with synthetic episodes and real trajectories of the
-/// PD controller (every message a real run writes), returning (seconds, bytes, messages).
-pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
-    use crate::record::McapRecorder;
-    use crate::train::{EpisodeRecord, Recorder, TrajectorySource};
-    let dir = std::env::temp_dir().join(format!("auvtrack-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let path = dir.join("episodes.mcap");
-    // One real trajectory, recorded once, replayed for every recorded episode.
+/// `bench update` over the in-run speed: environment steps, acting, replay, recording and
+/// evaluation add about 30 % to the learner updates (measured: a paper-scale run trains at
+/// ~570 updates/s where `bench update` gives ~730), and two workers share the caches and the
+/// memory bus.
+pub const IN_RUN_OVERHEAD: f64 = 1.3;
+
+/// One PD-controlled training episode's trajectory: its start eta_0 and its steps.
+fn pd_trajectory(cfg: &Config) -> ([f64; 2], Vec<crate::train::StepRecord>) {
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut rng = stream(0, Stream::Environment);
     let mut pd = cfg.pd();
@@ -199,8 +201,14 @@ pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
         });
         s = step.state;
     }
-    let t = Instant::now();
-    let mut rec = McapRecorder::create(&path, cfg)?;
+    (start, steps)
+}
+
+/// Sends a whole training run's messages to `rec` (one real trajectory, recorded once,
+/// replayed for every recorded episode); returns the message count.
+fn feed_training(cfg: &Config, rec: &mut crate::record::McapRecorder) -> anyhow::Result<usize> {
+    use crate::train::{EpisodeRecord, Recorder, TrajectorySource};
+    let (start, steps) = pd_trajectory(cfg);
     let (episodes, every) = (cfg.train.episodes, cfg.train.trajectory_every);
     let mut messages = 0;
     for e in 0..episodes {
@@ -218,6 +226,21 @@ pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
             messages += 3 * steps.len();
         }
     }
+    Ok(messages)
+}
+
+/// Writes a paper-scale run's MCAP file (trajectories at `cfg`'s cadence, every evaluation
+/// episode); returns (seconds, bytes, messages).
+pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
+    use crate::record::McapRecorder;
+    use crate::train::{Recorder, TrajectorySource};
+    let dir = std::env::temp_dir().join(format!("auvtrack-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join("episodes.mcap");
+    let (start, steps) = pd_trajectory(cfg);
+    let t = Instant::now();
+    let mut rec = McapRecorder::create(&path, cfg)?;
+    let mut messages = feed_training(cfg, &mut rec)?;
     for &p in &cfg.eval.p {
         for e in 0..cfg.eval.episodes {
             rec.trajectory(
@@ -233,6 +256,39 @@ pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
     let bytes = std::fs::metadata(&path)?.len();
     std::fs::remove_dir_all(&dir)?;
     Ok((secs, bytes, messages))
+}
+
+/// Writes the largest checkpoint of a run of `cfg` (after its last episode: full-size
+/// learner, replay storage and sampler, every episode record, the whole training MCAP
+/// stream) `reps` times; returns the seconds of each write and the file's bytes.
+pub fn checkpoint_cost(cfg: &Config, reps: usize) -> anyhow::Result<(Vec<f64>, u64)> {
+    use crate::experiment::checkpoint::{write, CheckpointRef};
+    use crate::record::McapRecorder;
+    use crate::train::{EpisodeRecord, TrainingState};
+    let mut state = TrainingState::new(cfg);
+    state.next_episode = cfg.train.episodes;
+    let mut rec = McapRecorder::new(cfg);
+    feed_training(cfg, &mut rec)?;
+    let mcap = rec.position().expect("still in memory");
+    let episodes = vec![EpisodeRecord::default(); cfg.train.episodes];
+    let path =
+        std::env::temp_dir().join(format!("auvtrack-bench-{}.checkpoint", std::process::id()));
+    let c = CheckpointRef {
+        run_id: "bench",
+        training: &state,
+        episodes: &episodes,
+        mcap: &mcap,
+    };
+    let secs = (0..reps)
+        .map(|_| {
+            let t = Instant::now();
+            write(&path, &c)?;
+            Ok(t.elapsed().as_secs_f64())
+        })
+        .collect::<anyhow::Result<Vec<f64>>>()?;
+    let bytes = std::fs::metadata(&path)?.len();
+    std::fs::remove_file(&path)?;
+    Ok((secs, bytes))
 }
 
 /// Runs `auvtrack bench`.
@@ -295,6 +351,28 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                     println!("  {:<9} sample+update {us:>7.2} us  ({:.2} % of one {update_us:.0} us learner update)", algo.name(), 100.0 * us / update_us);
                 }
                 println!("  alpha re-derivation {rederive:.0} us (at most once per episode)");
+            }
+        }
+        Target::Checkpoint => {
+            let (mut secs, bytes) = checkpoint_cost(&cfg, reps.clamp(3, 9))?;
+            secs.sort_by(f64::total_cmp);
+            let median = secs[secs.len() / 2];
+            let (rate, _, _) = updates_per_sec(&cfg, 5, 500);
+            let run_secs = IN_RUN_OVERHEAD * cfg.total_updates() as f64 / rate;
+            let every = cfg.train.checkpoint_every;
+            let writes = cfg.train.episodes.checked_div(every).unwrap_or(0).max(1);
+            let share = writes as f64 * median / run_secs;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "checkpoint_bytes": bytes, "write_secs": median, "writes_per_run": writes,
+                    "run_secs_estimate": run_secs, "share_of_run": share })
+                );
+            } else {
+                println!(
+                    "checkpoint: {:.1} MB, written (and synced) in {median:.3} s (median of {}, at most, the last one); every {every} episodes = {writes} writes = {:.2} % of a {run_secs:.0} s run",
+                    bytes as f64 / 1e6, secs.len(), 100.0 * share
+                );
             }
         }
         Target::Record => {

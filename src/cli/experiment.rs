@@ -11,6 +11,7 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::Value;
 
+use super::bench::IN_RUN_OVERHEAD;
 use super::UsageError;
 use crate::agent::update_flops;
 use crate::config::parse_value;
@@ -276,12 +277,6 @@ fn fmt_duration(secs: f64) -> String {
     let s = secs.round() as u64;
     format!("{}h{:02}m{:02}s", s / 3600, s % 3600 / 60, s % 60)
 }
-
-/// `bench update` over the in-run speed: environment steps, acting, replay, recording and
-/// evaluation add about 30 % to the learner updates (measured: a paper-scale run trains at
-/// ~570 updates/s where `bench update` gives ~730), and two workers share the caches and the
-/// memory bus.
-const IN_RUN_OVERHEAD: f64 = 1.3;
 
 /// Runs `auvtrack plan`.
 pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {

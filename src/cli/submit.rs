@@ -82,10 +82,14 @@ pub fn scripts(args: &SubmitArgs, spec: &Spec, tasks: usize) -> anyhow::Result<(
         array += &format!("#SBATCH --mem={m}\n");
     }
     array += &format!("#SBATCH --output={}/task-%A_%a.out\n", logs.display());
+    // Two minutes before the time limit Slurm sends SIGUSR1 to the batch shell, which `exec`
+    // made auvtrack itself: the runs in flight checkpoint and the task ends inside its limit.
+    array += "#SBATCH --signal=B:USR1@120\n";
     array += &format!(
         "# Task I runs shard I/{tasks} of the plan (disjoint, balanced by estimated cost). Runs that are\n\
          # DONE are skipped and a run another task holds is left to it, so resubmitting this same\n\
-         # array after a failure, a scancel or a time limit finishes only what is missing.\n\
+         # array after a failure, a scancel or a time limit finishes only what is missing, each\n\
+         # checkpointed run from its checkpoint.\n\
          set -euo pipefail\ncd {}\nexec {} run {} --results {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{tasks}\" --jobs {} --progress-interval 60\n",
         sh(&std::env::current_dir()?),
         sh(&bin),
@@ -135,7 +139,7 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<ExitCode> {
     }
     let (array, report) = scripts(&args, &spec, tasks)?;
     if args.dry_run {
-        println!("# array.sbatch ({} runs in {tasks} tasks)\n{array}\n# report.sbatch (after the array: --dependency=afterok:<array job>)\n{report}", runs.len());
+        println!("# array.sbatch ({} runs in {tasks} tasks)\n{array}\n# report.sbatch (once every task has ended, whatever its state: --dependency=afterany:<array job>)\n{report}", runs.len());
         return Ok(ExitCode::SUCCESS);
     }
     let dir = experiment_dir(&abs(&args.results)?, &spec.name).join("slurm");
@@ -145,7 +149,7 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<ExitCode> {
     crate::fsutil::write_atomic(&report_path, report.as_bytes())?;
     let resubmit = format!(
         "#!/bin/bash\n# Submits (or resubmits) the array and the report that waits for it.\nset -euo pipefail\n\
-         job=$(sbatch --parsable {})\nsbatch --parsable --dependency=afterok:${{job%%;*}} {}\necho \"array ${{job%%;*}}\"\n",
+         job=$(sbatch --parsable {})\nsbatch --parsable --dependency=afterany:${{job%%;*}} {}\necho \"array ${{job%%;*}}\"\n",
         sh(&array_path),
         sh(&report_path)
     );
@@ -153,7 +157,7 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<ExitCode> {
     let job = sbatch(&["--parsable", array_path.to_str().context("non-UTF-8 path")?])?;
     let report_job = sbatch(&[
         "--parsable",
-        &format!("--dependency=afterok:{job}"),
+        &format!("--dependency=afterany:{job}"),
         report_path.to_str().context("non-UTF-8 path")?,
     ])?;
     println!(

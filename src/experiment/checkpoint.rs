@@ -118,3 +118,23 @@ pub fn remove(path: &Path) -> io::Result<()> {
         _ => Ok(()),
     }
 }
+
+/// Removes what a process killed while writing the checkpoint at `path` left behind (the
+/// temporary files of [`write_atomic`]); call it while holding the run's claim.
+pub fn remove_partial_writes(path: &Path) -> io::Result<()> {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name().and_then(|n| n.to_str())) else {
+        return Ok(());
+    };
+    let prefix = format!(".{name}.tmp");
+    for entry in fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry
+            .file_name()
+            .to_str()
+            .is_some_and(|n| n.starts_with(&prefix))
+        {
+            remove(&entry.path())?;
+        }
+    }
+    Ok(())
+}

@@ -190,6 +190,7 @@ fn execute(
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> anyhow::Result<Outcome> {
     let cfg: &Config = &run.config;
+    checkpoint::remove_partial_writes(checkpoint_file)?;
     let resumed = match checkpoint::read(checkpoint_file, &run.id) {
         Ok(c) => c,
         Err(e) => {
