@@ -1,7 +1,8 @@
 """Reading auvtrack results with polars: finished runs, their configs and their episodes.
 
 Only what the harness wrote is read: each run directory's config.json (the resolved config),
-episodes.parquet (one row per training episode) and the DONE marker.
+episodes.parquet (one row per training episode), the DONE marker, and the per-run metrics
+`auvtrack report` writes (runs.parquet), so that every metric has one definition: the report's.
 """
 from __future__ import annotations
 
@@ -62,23 +63,19 @@ def episodes(results: str | pathlib.Path, run_table: pl.DataFrame) -> pl.LazyFra
     return lf.join(run_table.lazy(), on="run", how="inner").sort(["run", "episode"])
 
 
-def per_run_metrics(lf: pl.LazyFrame) -> pl.DataFrame:
-    """SPEC section 3 metrics per run: late-stage average reward and variance (second half of
-    the run), first 1-based episode whose trailing 10-episode mean of R_f reaches -40."""
-    trailing = pl.col("return_final").rolling_mean(WINDOW, min_samples=1).over("run")
-    with_trailing = lf.with_columns(trailing.alias("trailing_final"))
-    late = (
-        with_trailing.filter(pl.col("episode") >= pl.col("episodes") // 2)
-        .group_by("run")
-        .agg(pl.col("return").mean().alias("average_reward"), pl.col("return").var(ddof=0).alias("reward_variance"))
+def per_run_metrics(results: str | pathlib.Path, run_table: pl.DataFrame) -> pl.DataFrame:
+    """The per-run metrics `auvtrack report RESULTS` wrote to RESULTS/runs.parquet (late-stage
+    average reward, variance and median R_f; episodes to -40 from the trailing mean and from a
+    single raw episode), joined to the run table's labels. Run the report first."""
+    path = pathlib.Path(results) / "runs.parquet"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: run `auvtrack report {results}` first (it defines the metrics)")
+    metrics = pl.read_parquet(path).filter(pl.col("state") == "done").rename(
+        {"episodes_to_threshold": "episodes_to_40", "episodes_to_threshold_raw": "episodes_to_40_raw"}
     )
-    reached = (
-        with_trailing.filter(pl.col("trailing_final") >= THRESHOLD)
-        .group_by("run")
-        .agg((pl.col("episode").min() + 1).alias("episodes_to_40"))
-    )
-    keys = lf.select("run", "variant", "schedule", "p", "seed", "offset_b").unique()
-    return keys.join(late, on="run", how="left").join(reached, on="run", how="left").sort("run").collect()
+    keys = run_table.select("run", "variant", "schedule", "p", "seed", "offset_b")
+    cols = ["run", "average_reward", "reward_variance", "late_median", "episodes_to_40", "episodes_to_40_raw"]
+    return keys.join(metrics.select(cols), on="run", how="left").sort("run")
 
 
 def bootstrap_ci(values, reps: int = 10_000, confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:

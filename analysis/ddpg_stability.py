@@ -3,11 +3,12 @@ experiments/curriculum-samplers.toml) as Markdown tables.
 
     .venv/bin/python analysis/ddpg_stability.py results/ddpg-stability [path/to/auvtrack]
 
-Per run: the first episode whose trailing 10-episode mean of R_f reaches -40, the mean R_f of the
-last 10 episodes and the median of the last 100, and what `auvtrack policy` finds in the final
-actor and critic (share of saturated action components, share of offset axes pushed towards
-the target, share of rest states where Q > 0, and the span of Q over them). Per algorithm and
-variant: the same over seeds.
+Per run: the metrics `auvtrack report` defines and writes to runs.parquet (episodes to -40 from
+the trailing 10-episode mean of R_f, the late-stage median R_f), and what `auvtrack policy`
+finds in the final actor and critic (share of saturated action components, share of offset axes
+pushed towards the target, share of rest states where Q > 0, and the span of Q over them; the
+critic is a heavy file: `auvtrack verify --keep` brings it back to a committed run). Per
+algorithm and variant: the same over seeds. Runs `auvtrack report` first.
 """
 from __future__ import annotations
 
@@ -16,7 +17,6 @@ import pathlib
 import subprocess
 import sys
 
-import numpy as np
 import polars as pl
 
 import auvtrack_results as ar
@@ -28,23 +28,18 @@ def field_summary(binary: str, run_dir: pathlib.Path) -> dict:
 
 
 def per_run(results: pathlib.Path, binary: str) -> pl.DataFrame:
+    subprocess.run([binary, "report", str(results)], check=True, capture_output=True)
     table = ar.runs(results)
-    lf = ar.episodes(results, table)
-    df = lf.with_columns(
-        pl.col("return_final").rolling_mean(ar.WINDOW, min_samples=1).over("run").alias("trailing")
-    ).collect()
+    metrics = ar.per_run_metrics(results, table).join(table.select("run", "algorithm"), on="run")
     rows = []
-    for (run,), g in df.group_by(["run"], maintain_order=True):
-        trailing, rf = g["trailing"].to_numpy(), g["return_final"].to_numpy()
-        hit = np.nonzero(trailing >= ar.THRESHOLD)[0]
-        field = field_summary(binary, results / run)
+    for m in metrics.iter_rows(named=True):
+        field = field_summary(binary, results / m["run"])
         rows.append({
-            "algorithm": g["algorithm"][0],
-            "variant": g["variant"][0],
-            "seed": int(g["seed"][0]),
-            "to_40": int(hit[0]) + 1 if hit.size else None,
-            "last10": float(rf[-10:].mean()),
-            "median_last100": float(np.median(rf[-100:])),
+            "algorithm": m["algorithm"],
+            "variant": m["variant"],
+            "seed": int(m["seed"]),
+            "to_40": m["episodes_to_40"],
+            "late_median": m["late_median"],
             "saturated": field["saturated"],
             "towards": field["towards_target"],
             "q_positive": field["positive_q"],
@@ -62,8 +57,7 @@ def per_variant(runs: pl.DataFrame) -> pl.DataFrame:
             pl.len().alias("seeds"),
             pl.col("to_40").is_not_null().sum().alias("reached"),
             pl.col("to_40").drop_nulls().sort().alias("episodes_to_40"),
-            pl.col("last10").median().alias("median_last10"),
-            pl.col("median_last100").median(),
+            pl.col("late_median").median(),
             pl.col("towards").mean(),
             (pl.col("q_positive") > 0.5).sum().alias("runs_mostly_q_positive"),
             (pl.col("q_span") < 1e-3).sum().alias("runs_constant_q"),

@@ -140,7 +140,7 @@ pub struct ConfigError {
 }
 
 impl ConfigError {
-    fn new(key: &str, message: impl Into<String>) -> Self {
+    pub(crate) fn new(key: &str, message: impl Into<String>) -> Self {
         Self {
             key: key.to_string(),
             message: message.into(),
@@ -241,161 +241,123 @@ impl Config {
         out
     }
 
-    /// Sets the field at dotted `key` to `value`, then re-validates the whole config.
+    /// Sets the field at dotted `key` to `value`, then validates the whole config.
     pub fn set(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
+        self.set_all(&[(key.to_string(), value)])
+    }
+
+    /// Sets every (key, value), in any order, then validates the resolved config once: a
+    /// failed call leaves the config as it was.
+    pub fn set_all(&mut self, settings: &[(String, Value)]) -> Result<(), ConfigError> {
         let mut tree = self.to_value();
-        set_in(&mut tree, key, value)?;
-        let cfg: Config =
-            serde_json::from_value(tree).map_err(|e| ConfigError::new(key, e.to_string()))?;
+        for (key, value) in settings {
+            set_in(&mut tree, key, value.clone())?;
+        }
+        let cfg: Config = serde_json::from_value(tree).map_err(|e| {
+            // Name the setting that no config accepts (`algorithm=sac`).
+            let culprit = settings.iter().find(|(key, value)| {
+                let mut one = self.to_value();
+                set_in(&mut one, key, value.clone()).is_ok()
+                    && serde_json::from_value::<Config>(one).is_err()
+            });
+            match culprit {
+                Some((key, value)) => {
+                    let mut one = self.to_value();
+                    let _ = set_in(&mut one, key, value.clone());
+                    let why = serde_json::from_value::<Config>(one)
+                        .err()
+                        .map(|e| e.to_string());
+                    ConfigError::new(key, why.unwrap_or_default())
+                }
+                None => ConfigError::new("", e.to_string()),
+            }
+        })?;
         cfg.validate()?;
         *self = cfg;
         Ok(())
     }
 
-    /// Applies `KEY=VALUE` overrides in order.
+    /// Applies `KEY=VALUE` overrides (their order does not matter), then validates once.
     pub fn apply_overrides(&mut self, overrides: &[String]) -> Result<(), ConfigError> {
-        for item in overrides {
-            let (key, value) = item.split_once('=').ok_or_else(|| {
-                ConfigError::new(
-                    item,
-                    "an override is KEY=VALUE, for example env.sigma_obs=0",
-                )
-            })?;
-            self.set(key.trim(), parse_value(value.trim()))?;
-        }
-        Ok(())
+        let settings = overrides
+            .iter()
+            .map(|item| {
+                let (key, value) = item.split_once('=').ok_or_else(|| {
+                    ConfigError::new(
+                        item,
+                        "an override is KEY=VALUE, for example env.sigma_obs=0",
+                    )
+                })?;
+                Ok((key.trim().to_string(), parse_value(value.trim())))
+            })
+            .collect::<Result<Vec<_>, ConfigError>>()?;
+        self.set_all(&settings)
     }
 
-    /// Range checks that types alone do not express.
+    /// Range checks that types alone do not express: each part checks its own fields, then
+    /// what ties parts together.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let check = |ok: bool, key: &str, allowed: &str| {
-            if ok {
-                Ok(())
-            } else {
-                Err(ConfigError::new(key, allowed))
-            }
-        };
-        let e = &self.env;
+        self.env.validate()?;
+        self.agent.validate()?;
+        self.replay.validate()?;
+        self.train.validate()?;
+        self.eval.validate()?;
         check(
-            (0.0..=1.0).contains(&e.p),
-            "env.p",
-            &format!("is {}, allowed: a probability in [0, 1]", e.p),
-        )?;
-        check(e.dt > 0.0, "env.dt", "must be positive")?;
-        check(
-            e.steps_per_episode > 0,
-            "env.steps_per_episode",
-            "must be at least 1",
-        )?;
-        check(
-            e.effective_mass() > 0.0,
-            "env.mass",
-            "mass - z_wdot must be positive",
-        )?;
-        check(e.sigma_obs >= 0.0, "env.sigma_obs", "must be >= 0")?;
-        check(
-            e.target_speed_max >= 0.0,
-            "env.target_speed_max",
-            "must be >= 0",
-        )?;
-        check(
-            e.start_radius_min >= 0.0 && e.start_radius_min <= e.start_radius_max,
-            "env.start_radius_min",
-            "allowed: 0 <= start_radius_min <= start_radius_max",
-        )?;
-        check(
-            (0.0..=1.0).contains(&e.kappa_final),
-            "env.kappa_final",
-            "allowed: [0, 1]",
-        )?;
-        let a = &self.agent;
-        check(a.batch_size > 0, "agent.batch_size", "must be at least 1")?;
-        check(
-            !a.actor_hidden.is_empty(),
-            "agent.actor_hidden",
-            "needs at least one hidden layer",
-        )?;
-        check(
-            a.actor_hidden.iter().all(|&w| w > 0),
-            "agent.actor_hidden",
-            "widths must be positive",
-        )?;
-        for (k, v) in [
-            ("agent.critic_state_hidden", &a.critic_state_hidden),
-            ("agent.critic_action_hidden", &a.critic_action_hidden),
-            ("agent.critic_joint_hidden", &a.critic_joint_hidden),
-        ] {
-            check(v.iter().all(|&w| w > 0), k, "widths must be positive")?;
-        }
-        check(
-            (0.0..=1.0).contains(&a.gamma),
-            "agent.gamma",
-            "allowed: [0, 1]",
-        )?;
-        check((0.0..=1.0).contains(&a.tau), "agent.tau", "allowed: [0, 1]")?;
-        check(
-            a.exploration_std >= 0.0,
-            "agent.exploration_std",
-            "must be >= 0",
-        )?;
-        for (k, o) in [
-            ("agent.actor_optimizer", &a.actor_optimizer),
-            ("agent.critic_optimizer", &a.critic_optimizer),
-        ] {
-            check(o.lr >= 0.0, &format!("{k}.lr"), "must be >= 0")?;
-            check(
-                (0.0..1.0).contains(&o.beta1),
-                &format!("{k}.beta1"),
-                "allowed: [0, 1)",
-            )?;
-            check(
-                (0.0..1.0).contains(&o.beta2),
-                &format!("{k}.beta2"),
-                "allowed: [0, 1)",
-            )?;
-        }
-        let r = &self.replay;
-        check(
-            r.capacity >= a.batch_size,
+            self.replay.capacity >= self.agent.batch_size,
             "replay.capacity",
-            "must hold at least one batch (agent.batch_size)",
+            &format!(
+                "is {}, must hold at least one batch (agent.batch_size = {})",
+                self.replay.capacity, self.agent.batch_size
+            ),
         )?;
-        check(r.per_alpha >= 0.0, "replay.per_alpha", "must be >= 0")?;
-        check(r.eps >= 0.0, "replay.eps", "must be >= 0")?;
+        let pd_dt = self.eval.pd.dt;
         check(
-            r.offset_b >= 0.0,
-            "replay.offset_b",
-            &format!("is {}, allowed: b >= 0", r.offset_b),
-        )?;
+            pd_dt == Pd::default().dt || pd_dt == self.env.dt,
+            "eval.pd.dt",
+            "the PD differentiates over one environment step: set env.dt instead",
+        )
+    }
+}
+
+/// `Ok` if `ok`, else an error naming `key` and what is allowed.
+pub(crate) fn check(ok: bool, key: &str, allowed: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::new(key, allowed))
+    }
+}
+
+impl TrainConfig {
+    /// Range checks of `train.*`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(self.episodes > 0, "train.episodes", "must be at least 1")?;
         check(
-            r.alpha.start >= 0.0 && r.alpha.end >= 0.0,
-            "replay.alpha",
-            "alpha must stay >= 0",
-        )?;
+            self.updates_per_step > 0,
+            "train.updates_per_step",
+            "must be at least 1",
+        )
+    }
+}
+
+impl EvalConfig {
+    /// Range checks of `eval.*`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
         check(
-            r.alpha.time_constant > 0.0,
-            "replay.alpha.time_constant",
-            "must be positive",
-        )?;
-        check(
-            r.alpha.begin_episode <= r.alpha.end_episode,
-            "replay.alpha.begin_episode",
-            "allowed: begin_episode <= end_episode",
-        )?;
-        let t = &self.train;
-        check(t.episodes > 0, "train.episodes", "must be at least 1")?;
-        let v = &self.eval;
-        check(
-            v.p.iter().all(|p| (0.0..=1.0).contains(p)),
+            self.p.iter().all(|p| (0.0..=1.0).contains(p)),
             "eval.p",
             "probabilities in [0, 1]",
         )?;
         check(
-            v.window_from <= v.window_to,
+            self.window_from <= self.window_to,
             "eval.window_from",
             "allowed: window_from <= window_to",
         )?;
-        Ok(())
+        check(
+            self.settling_band > 0.0,
+            "eval.settling_band",
+            "must be positive",
+        )
     }
 }
 
@@ -506,19 +468,98 @@ mod tests {
         assert_eq!(c.to_value()["train"]["learning_starts"], Value::from(1000));
     }
 
+    /// Values of the kind of `v` other than `v`, for the round-trip test.
+    fn others(v: &Value) -> Vec<Value> {
+        match v {
+            Value::Bool(b) => vec![Value::Bool(!b)],
+            Value::Number(n) if n.is_u64() => {
+                let n = n.as_u64().unwrap();
+                vec![Value::from(n + 1), Value::from(n.saturating_sub(1))]
+            }
+            Value::Number(n) => {
+                let x = n.as_f64().unwrap();
+                [x * 0.5, x * 1.5, x + 0.25, x - 0.25, 0.5]
+                    .into_iter()
+                    .filter(|y| *y != x)
+                    .map(Value::from)
+                    .collect()
+            }
+            Value::String(s) => [
+                "ddpg",
+                "aerdpg",
+                "step",
+                "linear",
+                "exponential",
+                "train",
+                "test",
+            ]
+            .into_iter()
+            .filter(|o| o != s)
+            .map(Value::from)
+            .collect(),
+            Value::Array(items) if items.iter().all(Value::is_u64) => {
+                vec![Value::from(vec![128usize]), Value::from(vec![64usize, 32])]
+            }
+            Value::Array(_) => vec![Value::from(vec![0.5]), Value::from(vec![0.0, 1.0])],
+            Value::Null => vec![Value::from(1000)],
+            Value::Object(_) => vec![],
+        }
+    }
+
+    fn value_at(c: &Config, key: &str) -> Value {
+        key.split('.').fold(c.to_value(), |v, part| v[part].clone())
+    }
+
     #[test]
-    fn every_key_round_trips() {
+    fn every_key_can_be_set_to_another_value_and_reads_back() {
         let keys = Config::keys();
         assert!(keys.contains(&"replay.alpha.time_constant".to_string()));
         assert!(keys.contains(&"env.eval_start".to_string()));
-        let mut c = Config::default();
-        for k in keys {
-            let mut v = c.to_value();
-            for part in k.split('.') {
-                v = v[part].clone();
-            }
-            c.set(&k, v).unwrap_or_else(|e| panic!("{k}: {e}"));
+        // eval.pd.dt only takes env.dt's value (the_pd_step_is_the_environment_step).
+        for k in keys.into_iter().filter(|k| k != "eval.pd.dt") {
+            let mut c = Config::default();
+            let old = value_at(&c, &k);
+            // The first other value the config accepts (some keys have narrow ranges).
+            let new = others(&old)
+                .into_iter()
+                .find(|v| c.clone().set(&k, v.clone()).is_ok())
+                .unwrap_or_else(|| panic!("{k}: no other value of {old} is accepted"));
+            c.set(&k, new.clone()).unwrap();
+            let got = value_at(&c, &k);
+            let same = match (got.as_f64(), new.as_f64()) {
+                (Some(a), Some(b)) => a == b,
+                _ => got == new,
+            };
+            assert!(same, "{k}: set {new}, read back {got}");
+            assert_ne!(c, Config::default(), "{k}: setting {new} changed nothing");
+            c.set(&k, old).unwrap();
+            assert_eq!(c, Config::default(), "{k}: setting it back");
         }
-        assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn the_order_of_overrides_does_not_matter() {
+        // Each alone is invalid against the other's default (capacity 32 < batch 64); together,
+        // in either order, they are valid.
+        let a = "replay.capacity=32".to_string();
+        let b = "agent.batch_size=16".to_string();
+        let mut x = Config::default();
+        x.apply_overrides(&[a.clone(), b.clone()]).unwrap();
+        let mut y = Config::default();
+        y.apply_overrides(&[b, a.clone()]).unwrap();
+        assert_eq!(x, y);
+        assert_eq!((x.replay.capacity, x.agent.batch_size), (32, 16));
+        let e = Config::default().apply_overrides(&[a]).unwrap_err();
+        assert_eq!(e.key, "replay.capacity", "{e}");
+    }
+
+    #[test]
+    fn the_pd_step_is_the_environment_step() {
+        let mut c = Config::default();
+        c.set("env.dt", Value::from(0.05)).unwrap();
+        assert_eq!(c.pd().dt, 0.05);
+        let e = c.set("eval.pd.dt", Value::from(0.2)).unwrap_err();
+        assert_eq!(e.key, "eval.pd.dt", "{e}");
+        assert!(e.message.contains("env.dt"), "{e}");
     }
 }

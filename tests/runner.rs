@@ -257,6 +257,22 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
     let text = String::from_utf8_lossy(&retry.stderr);
     assert_eq!(retry.status.code(), Some(1), "{text}");
     assert!(text.contains("6 failed (6 in this call, new: "), "{text}");
+    // The report counts them per cell and lists each with its reason.
+    let report = Command::new(bin())
+        .arg("report")
+        .arg(results.join("tiny"))
+        .output()
+        .unwrap();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let md = std::fs::read_to_string(results.join("tiny").join("table2.md")).unwrap();
+    assert_eq!(md.matches("1/0/0").count(), 6, "{md}");
+    assert_eq!(md.matches("0/1/0 (!)").count(), 6, "{md}");
+    assert!(md.contains("Failed runs (results, not retried)"), "{md}");
+    assert_eq!(md.matches(": diverged in episode").count(), 6, "{md}");
     // The plan says so, with the reason.
     let plan = auvtrack("plan", &spec, &results, &[]);
     let text = String::from_utf8_lossy(&plan.stdout);

@@ -37,6 +37,67 @@ pub struct AgentConfig {
     pub twin_critics: bool,
 }
 
+impl AgentConfig {
+    /// Range checks of `agent.*`.
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        use crate::config::check;
+        check(
+            self.batch_size > 0,
+            "agent.batch_size",
+            "must be at least 1",
+        )?;
+        check(
+            !self.actor_hidden.is_empty(),
+            "agent.actor_hidden",
+            "needs at least one hidden layer",
+        )?;
+        check(
+            self.actor_hidden.iter().all(|&w| w > 0),
+            "agent.actor_hidden",
+            "widths must be positive",
+        )?;
+        for (k, v) in [
+            ("agent.critic_state_hidden", &self.critic_state_hidden),
+            ("agent.critic_action_hidden", &self.critic_action_hidden),
+            ("agent.critic_joint_hidden", &self.critic_joint_hidden),
+        ] {
+            check(v.iter().all(|&w| w > 0), k, "widths must be positive")?;
+        }
+        check(
+            (0.0..=1.0).contains(&self.gamma),
+            "agent.gamma",
+            "allowed: [0, 1]",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.tau),
+            "agent.tau",
+            "allowed: [0, 1]",
+        )?;
+        check(
+            self.exploration_std >= 0.0,
+            "agent.exploration_std",
+            "must be >= 0",
+        )?;
+        for (k, o) in [
+            ("agent.actor_optimizer", &self.actor_optimizer),
+            ("agent.critic_optimizer", &self.critic_optimizer),
+        ] {
+            check(o.lr >= 0.0, &format!("{k}.lr"), "must be >= 0")?;
+            check(
+                (0.0..1.0).contains(&o.beta1),
+                &format!("{k}.beta1"),
+                "allowed: [0, 1)",
+            )?;
+            check(
+                (0.0..1.0).contains(&o.beta2),
+                &format!("{k}.beta2"),
+                "allowed: [0, 1)",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl Default for AgentConfig {
     fn default() -> Self {
         Self {

@@ -177,13 +177,12 @@ pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
 /// memory bus.
 pub const IN_RUN_OVERHEAD: f64 = 1.3;
 
-/// One PD-controlled training episode's trajectory: its start eta_0 and its steps.
-fn pd_trajectory(cfg: &Config) -> ([f64; 2], Vec<crate::train::StepRecord>) {
+/// One PD-controlled training episode's trajectory.
+fn pd_trajectory(cfg: &Config) -> Vec<crate::train::StepRecord> {
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut rng = stream(0, Stream::Environment);
     let mut pd = cfg.pd();
     let mut s = env.reset(Start::Train, 0.5, &mut rng);
-    let start: [f64; 2] = env.eta().into();
     let mut steps = Vec::new();
     while env.steps() < cfg.env.steps_per_episode {
         let a = pd.act(&s, &mut rng);
@@ -201,14 +200,14 @@ fn pd_trajectory(cfg: &Config) -> ([f64; 2], Vec<crate::train::StepRecord>) {
         });
         s = step.state;
     }
-    (start, steps)
+    steps
 }
 
 /// Sends a whole training run's messages to `rec` (one real trajectory, recorded once,
 /// replayed for every recorded episode); returns the message count.
 fn feed_training(cfg: &Config, rec: &mut crate::record::McapRecorder) -> anyhow::Result<usize> {
     use crate::train::{EpisodeRecord, Recorder, TrajectorySource};
-    let (start, steps) = pd_trajectory(cfg);
+    let steps = pd_trajectory(cfg);
     let (episodes, every) = (cfg.train.episodes, cfg.train.trajectory_every);
     let mut messages = 0;
     for e in 0..episodes {
@@ -222,7 +221,7 @@ fn feed_training(cfg: &Config, rec: &mut crate::record::McapRecorder) -> anyhow:
         rec.episode(&r)?;
         messages += 1;
         if every > 0 && (e % every == 0 || e + 1 == episodes) {
-            rec.trajectory(TrajectorySource::Training { episode: e }, start, &steps)?;
+            rec.trajectory(TrajectorySource::Training { episode: e }, &steps)?;
             messages += 3 * steps.len();
         }
     }
@@ -237,17 +236,13 @@ pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
     let dir = std::env::temp_dir().join(format!("auvtrack-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("episodes.mcap");
-    let (start, steps) = pd_trajectory(cfg);
+    let steps = pd_trajectory(cfg);
     let t = Instant::now();
     let mut rec = McapRecorder::create(&path, cfg)?;
     let mut messages = feed_training(cfg, &mut rec)?;
     for &p in &cfg.eval.p {
         for e in 0..cfg.eval.episodes {
-            rec.trajectory(
-                TrajectorySource::Evaluation { p, episode: e },
-                start,
-                &steps,
-            )?;
+            rec.trajectory(TrajectorySource::Evaluation { p, episode: e }, &steps)?;
             messages += 3 * steps.len();
         }
     }

@@ -28,8 +28,9 @@ pub struct Selection {
     /// Results root; runs go to RESULTS/<experiment>/<run-id>/.
     #[arg(long, default_value = "results")]
     results: PathBuf,
-    /// Only runs whose config has KEY=VALUE, e.g. --only algorithm=aerdpg --only env.p=0.25
-    /// (repeat a key for alternatives: --only seed=0 --only seed=1).
+    /// Only runs whose config has KEY=VALUE, e.g. --only algorithm=aerdpg --only env.p=0.25,
+    /// or of a variant: --only variant=NAME (repeat a key for alternatives: --only seed=0
+    /// --only seed=1).
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
     /// Only shard I of N (0-based), balanced by estimated cost, e.g. --shard 0/4.
@@ -213,33 +214,67 @@ fn same(a: &Value, b: &Value) -> bool {
     }
 }
 
+/// `--only KEY=VALUE` filters: a config key (`algorithm=aerdpg`, `env.p=0.25`) or
+/// `variant=NAME`. Filters on the same key are alternatives; on different keys all must hold.
+#[derive(Debug, Default)]
+pub(crate) struct Filters(Vec<(String, Vec<Value>)>);
+
+impl Filters {
+    /// Parses the `--only` arguments.
+    pub(crate) fn parse(only: &[String]) -> Result<Self, UsageError> {
+        let mut filters: Vec<(String, Vec<Value>)> = Vec::new();
+        for filter in only {
+            let (key, value) = filter.split_once('=').ok_or_else(|| {
+                UsageError(format!(
+                    "--only {filter}: expected KEY=VALUE, e.g. algorithm=aerdpg or variant=NAME"
+                ))
+            })?;
+            let key = key.trim().to_string();
+            let want = if key == "variant" {
+                Value::String(value.trim().to_string())
+            } else {
+                parse_value(value.trim())
+            };
+            if key != "variant"
+                && value_at(&crate::config::Config::default().to_value(), &key).is_none()
+            {
+                return Err(UsageError(format!(
+                    "--only {filter}: unknown key `{key}` (a config key, or variant)"
+                )));
+            }
+            match filters.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, alternatives)) => alternatives.push(want),
+                None => filters.push((key, vec![want])),
+            }
+        }
+        Ok(Self(filters))
+    }
+
+    /// Whether a run of `config` in `variant` passes.
+    pub(crate) fn admit(&self, config: &crate::config::Config, variant: Option<&str>) -> bool {
+        let v = config.to_value();
+        self.0.iter().all(|(key, alternatives)| {
+            let have = if key == "variant" {
+                variant.map(|n| Value::String(n.to_string()))
+            } else {
+                value_at(&v, key)
+            };
+            have.is_some_and(|have| alternatives.iter().any(|want| same(&have, want)))
+        })
+    }
+
+    /// True when there is no filter.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
 /// The spec, its selected runs, and the experiment directory.
 pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, PathBuf)> {
     let spec = Spec::load(&sel.spec).map_err(|e| UsageError(e.to_string()))?;
     let mut runs = expand(&spec).map_err(|e| UsageError(e.to_string()))?;
-    // Filters on the same key are alternatives; filters on different keys must all hold.
-    let mut filters: Vec<(String, Vec<Value>)> = Vec::new();
-    for filter in &sel.only {
-        let (key, value) = filter.split_once('=').ok_or_else(|| {
-            UsageError(format!(
-                "--only {filter}: expected KEY=VALUE, e.g. algorithm=aerdpg"
-            ))
-        })?;
-        let (key, want) = (key.trim().to_string(), parse_value(value.trim()));
-        if value_at(&crate::config::Config::default().to_value(), &key).is_none() {
-            return Err(UsageError(format!("--only {filter}: unknown key `{key}`")).into());
-        }
-        match filters.iter_mut().find(|(k, _)| *k == key) {
-            Some((_, alternatives)) => alternatives.push(want),
-            None => filters.push((key, vec![want])),
-        }
-    }
-    runs.retain(|r| {
-        let v = r.config.to_value();
-        filters.iter().all(|(key, alternatives)| {
-            value_at(&v, key).is_some_and(|have| alternatives.iter().any(|want| same(&have, want)))
-        })
-    });
+    let filters = Filters::parse(&sel.only)?;
+    runs.retain(|r| filters.admit(&r.config, r.variant.as_deref()));
     if let Some(s) = &sel.shard {
         let (i, n) = parse_shard(s)?;
         runs = shard(runs, i, n);

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 
+use super::experiment::Filters;
 use super::UsageError;
 use crate::config::{parse_value, set_in};
 use crate::report::{report, ReportConfig};
@@ -17,6 +18,10 @@ pub struct ReportArgs {
     /// Override a report key, e.g. --set report.bootstrap_reps=2000 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Report only the runs whose config has KEY=VALUE, or of a variant (variant=NAME); the
+    /// tables then go to DIR/subsets/<filters>/ (repeat a key for alternatives).
+    #[arg(long, value_name = "KEY=VALUE")]
+    only: Vec<String>,
 }
 
 /// The report settings with `report.*` overrides applied.
@@ -29,8 +34,10 @@ pub(crate) fn report_config(overrides: &[String]) -> Result<ReportConfig, UsageE
         set_in(&mut tree, key.trim(), parse_value(value.trim()))
             .map_err(|e| UsageError(format!("invalid setting {e}")))?;
     }
-    serde_json::from_value(tree["report"].clone())
-        .map_err(|e| UsageError(format!("invalid report setting: {e}")))
+    let cfg: ReportConfig = serde_json::from_value(tree["report"].clone())
+        .map_err(|e| UsageError(format!("invalid report setting: {e}")))?;
+    cfg.validate().map_err(UsageError)?;
+    Ok(cfg)
 }
 
 /// Runs `auvtrack report`.
@@ -43,11 +50,30 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
         ))
         .into());
     }
-    let md = report(&args.dir, &cfg)?;
+    let filters = Filters::parse(&args.only)?;
+    let out = if filters.is_empty() {
+        args.dir.clone()
+    } else {
+        let name: String = args
+            .only
+            .join(",")
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || "=.,-_".contains(c) {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        args.dir.join("subsets").join(name)
+    };
+    std::fs::create_dir_all(&out)?;
+    let md = report(&args.dir, &out, &cfg, &|c, v| filters.admit(c, v))?;
     println!("{md}");
     eprintln!(
-        "wrote {0}/table2.md, table2.csv, table2.tex and {0}/figures/",
-        args.dir.display()
+        "wrote {0}/runs.csv, table2.md, table2.csv, table2.tex (and Tables 3/4 where they apply) and {0}/figures/",
+        out.display()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -8,6 +8,8 @@ use clap::Args;
 
 use super::config_with;
 use crate::replay::Algorithm;
+use crate::report::metrics::of_curve;
+use crate::report::ReportConfig;
 use crate::train::{
     train, EpisodeRecord, Level, Recorder, StepRecord, TrainingState, TrajectorySource,
 };
@@ -58,26 +60,13 @@ impl Recorder for Printer {
         self.curve.push(*r);
         Ok(())
     }
-    fn trajectory(
-        &mut self,
-        _: TrajectorySource,
-        _: [f64; 2],
-        _: &[StepRecord],
-    ) -> anyhow::Result<()> {
+    fn trajectory(&mut self, _: TrajectorySource, _: &[StepRecord]) -> anyhow::Result<()> {
         Ok(())
     }
     fn log(&mut self, level: Level, message: &str) -> anyhow::Result<()> {
         eprintln!("{level:?}: {message}");
         Ok(())
     }
-}
-
-/// First 1-based episode whose trailing `window`-episode mean of `values` is >= `threshold`.
-pub fn episodes_to_threshold(values: &[f64], window: usize, threshold: f64) -> Option<usize> {
-    (window..=values.len()).find(|&end| {
-        let w = &values[end - window..end];
-        w.iter().sum::<f64>() / window as f64 >= threshold
-    })
 }
 
 /// Runs `auvtrack train`.
@@ -104,13 +93,20 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         &AtomicBool::new(false),
     )?;
     let secs = started.elapsed().as_secs_f64();
+    let r: Vec<f64> = printer.curve.iter().map(|r| r.return_).collect();
     let rf: Vec<f64> = printer.curve.iter().map(|r| r.return_final).collect();
-    let last = &rf[rf.len().saturating_sub(10)..];
-    let crossing = episodes_to_threshold(&rf, 10, -40.0);
+    // The report's definitions, at the report's defaults.
+    let s = ReportConfig::default().metrics();
+    let m = of_curve(&r, &rf, s)?;
+    let (a, b) = s.late_window(rf.len());
     println!(
-        "# summary: trailing-10 R_f crosses -40 at episode {}; last-10 mean R_f {:.3}; best R_f {:.3}; {} updates in {:.1} s ({:.0} updates/s)",
-        crossing.map_or("never".into(), |e| e.to_string()),
-        last.iter().sum::<f64>() / last.len() as f64,
+        "# summary: episodes to {} (trailing {} R_f) {}; late-stage (episodes {a}..{}) median R_f {:.3}, average reward {:.3}; best R_f {:.3}; {} updates in {:.1} s ({:.0} updates/s)",
+        s.threshold,
+        s.window,
+        m.episodes_to_threshold.map_or("never".into(), |e| e.to_string()),
+        b.saturating_sub(1),
+        m.late_median,
+        m.average_reward,
         rf.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         trained.updates,
         secs,

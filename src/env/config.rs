@@ -86,6 +86,43 @@ impl Default for EnvConfig {
 }
 
 impl EnvConfig {
+    /// Range checks of `env.*`.
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        use crate::config::check;
+        check(
+            (0.0..=1.0).contains(&self.p),
+            "env.p",
+            &format!("is {}, allowed: a probability in [0, 1]", self.p),
+        )?;
+        check(self.dt > 0.0, "env.dt", "must be positive")?;
+        check(
+            self.steps_per_episode > 0,
+            "env.steps_per_episode",
+            "must be at least 1",
+        )?;
+        check(
+            self.effective_mass() > 0.0,
+            "env.mass",
+            "mass - z_wdot must be positive",
+        )?;
+        check(self.sigma_obs >= 0.0, "env.sigma_obs", "must be >= 0")?;
+        check(
+            self.target_speed_max >= 0.0,
+            "env.target_speed_max",
+            "must be >= 0",
+        )?;
+        check(
+            self.start_radius_min >= 0.0 && self.start_radius_min <= self.start_radius_max,
+            "env.start_radius_min",
+            "allowed: 0 <= start_radius_min <= start_radius_max",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.kappa_final),
+            "env.kappa_final",
+            "allowed: [0, 1]",
+        )
+    }
+
     /// The reward weight kappa for 0-based training episode `episode`.
     pub fn kappa(&self, episode: usize) -> f64 {
         if self.kappa_ramp_episodes == 0 {

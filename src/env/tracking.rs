@@ -33,8 +33,6 @@ pub struct Step {
     /// This step's reward terms (|eta|^2, speed, |a|^2), to price r_t at another kappa with
     /// [`EnvConfig::episode_return`](super::EnvConfig::episode_return).
     pub terms: EpisodeSums,
-    /// True after the last step of the episode (a time limit, never a terminal state).
-    pub truncated: bool,
 }
 
 /// The AUV, the target and the sensor; owns no RNG (every call takes one).
@@ -188,7 +186,6 @@ impl TrackingEnv {
                 speed,
                 action: energy,
             },
-            truncated: self.t >= cfg.steps_per_episode,
         }
     }
 

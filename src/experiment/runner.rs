@@ -143,13 +143,8 @@ impl Recorder for RunRecorder<'_> {
     fn evaluation(&mut self, e: &crate::train::EvalEpisode) -> anyhow::Result<()> {
         self.mcap.evaluation(e)
     }
-    fn trajectory(
-        &mut self,
-        s: TrajectorySource,
-        start: [f64; 2],
-        steps: &[StepRecord],
-    ) -> anyhow::Result<()> {
-        self.mcap.trajectory(s, start, steps)
+    fn trajectory(&mut self, s: TrajectorySource, steps: &[StepRecord]) -> anyhow::Result<()> {
+        self.mcap.trajectory(s, steps)
     }
     fn log(&mut self, level: Level, message: &str) -> anyhow::Result<()> {
         self.mcap.log(level, message)

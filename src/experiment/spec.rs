@@ -311,7 +311,6 @@ impl Spec {
             },
         };
         spec.file = file.to_path_buf();
-        let mut name_given = false;
 
         for (k, v) in root.iter() {
             let key = k.get_ref().as_ref();
@@ -325,7 +324,6 @@ impl Spec {
                         match (ek.get_ref().as_ref(), src.json(ev, &ekey)?) {
                             ("name", Value::String(n)) if valid_name(&n) => {
                                 spec.name = n;
-                                name_given = true;
                             }
                             ("name", _) => {
                                 return Err(SpecError::at(&eat, &ekey, "must be a non-empty name of letters, digits, '-', '_' or '.'"))
@@ -415,7 +413,7 @@ impl Spec {
                 }
             }
         }
-        if !name_given && spec.name.is_empty() {
+        if spec.name.is_empty() {
             return Err(SpecError::in_file(
                 file,
                 "experiment.name",

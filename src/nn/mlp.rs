@@ -110,11 +110,6 @@ impl Mlp {
 }
 
 impl<T: Real> MlpBuffers<T> {
-    /// The batch size these buffers hold.
-    pub fn batch(&self) -> usize {
-        self.batch
-    }
-
     /// Output of the last forward pass (`outputs x batch`).
     pub fn output(&self) -> &[T] {
         self.acts.last().expect("an MLP has at least one layer")

@@ -259,12 +259,7 @@ impl Recorder for McapRecorder {
         self.write(Topic::Eval, ns, &serde_json::to_value(e)?)
     }
 
-    fn trajectory(
-        &mut self,
-        source: TrajectorySource,
-        _start: [f64; 2],
-        steps: &[StepRecord],
-    ) -> anyhow::Result<()> {
+    fn trajectory(&mut self, source: TrajectorySource, steps: &[StepRecord]) -> anyhow::Result<()> {
         let (kind, episode, p, base) = match source {
             TrajectorySource::Training { episode } => {
                 ("training", episode, None, episode as u64 * self.episode_ns)

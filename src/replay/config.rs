@@ -105,6 +105,34 @@ impl Default for ReplayConfig {
 }
 
 impl ReplayConfig {
+    /// Range checks of `replay.*`.
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        use crate::config::check;
+        check(self.capacity > 0, "replay.capacity", "must be at least 1")?;
+        check(self.per_alpha >= 0.0, "replay.per_alpha", "must be >= 0")?;
+        check(self.eps >= 0.0, "replay.eps", "must be >= 0")?;
+        check(
+            self.offset_b >= 0.0,
+            "replay.offset_b",
+            &format!("is {}, allowed: b >= 0", self.offset_b),
+        )?;
+        check(
+            self.alpha.start >= 0.0 && self.alpha.end >= 0.0,
+            "replay.alpha",
+            "alpha must stay >= 0",
+        )?;
+        check(
+            self.alpha.time_constant > 0.0,
+            "replay.alpha.time_constant",
+            "must be positive",
+        )?;
+        check(
+            self.alpha.begin_episode <= self.alpha.end_episode,
+            "replay.alpha.begin_episode",
+            "allowed: begin_episode <= end_episode",
+        )
+    }
+
     /// beta at 0-based episode `e` of `episodes`.
     pub fn beta(&self, e: usize, episodes: usize) -> f64 {
         let frac = if episodes <= 1 {

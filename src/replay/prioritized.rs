@@ -67,11 +67,6 @@ impl Prioritized {
     pub fn probability(&self, i: usize) -> f64 {
         self.tree.get(i) / self.tree.total()
     }
-
-    /// The current beta.
-    pub fn beta(&self) -> f64 {
-        self.beta
-    }
 }
 
 impl Sampler for Prioritized {

@@ -5,7 +5,8 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use super::figures::{color, save, Axes, Band, Panel};
+use super::cells::cells;
+use super::figures::{color, palette, save, Axes, Band, Panel};
 use super::paper;
 use super::runs::RunInfo;
 use super::stats::{bootstrap_ci, mean};
@@ -49,7 +50,6 @@ pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> 
             p,
             episode: i,
             return_: ret[i],
-            sums: Default::default(),
             settling_time_y: sty[i],
             settling_time_z: stz[i],
             overshoot_y: osy[i],
@@ -66,47 +66,54 @@ pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> 
         .collect())
 }
 
-/// One controller's evaluation: a label and its report.
+/// One controller's evaluation with one seed.
 struct Evaluated {
     seed: u64,
     report: ControllerReport,
     run: Option<RunInfo>,
 }
 
-/// The finished runs of `algorithm` trained at `p`.
-fn trained(runs: &[RunInfo], algorithm: Algorithm, p: f64) -> Vec<&RunInfo> {
-    runs.iter()
-        .filter(|r| r.state == RunState::Done && r.variant.is_none())
-        .filter(|r| {
-            r.config
-                .as_ref()
-                .is_some_and(|c| c.algorithm == algorithm && c.env.p == p)
-        })
-        .collect()
+/// One line of a table: a cell's actors (or the PD), one evaluation per seed.
+struct Group {
+    label: String,
+    algorithm: Option<Algorithm>,
+    seeds: Vec<Evaluated>,
 }
 
-/// Per-seed reports of each algorithm's actors trained at `train_p`, evaluated at `eval_p`.
-fn evaluated(
-    runs: &[RunInfo],
-    train_p: f64,
-    eval_p: f64,
-) -> anyhow::Result<Vec<(Algorithm, Vec<Evaluated>)>> {
+/// Per-seed reports of the actors of every cell trained at `train_p`, evaluated at `eval_p`
+/// (every setting: variants and other grid values are cells of their own).
+fn evaluated(runs: &[RunInfo], train_p: f64, eval_p: f64) -> anyhow::Result<Vec<Group>> {
+    let done: Vec<RunInfo> = runs
+        .iter()
+        .filter(|r| r.state == RunState::Done)
+        .cloned()
+        .collect();
     let mut out = Vec::new();
-    for algo in Algorithm::ALL {
+    for (key, members) in cells(&done) {
+        if members[0]
+            .config
+            .as_ref()
+            .is_none_or(|c| c.env.p != train_p)
+        {
+            continue;
+        }
         let mut seeds = Vec::new();
-        for r in trained(runs, algo, train_p) {
+        for r in members {
             let eps = eval_episodes(r, eval_p)?;
             if !eps.is_empty() {
-                let seed = r.config.as_ref().map_or(0, |c| c.seed);
                 seeds.push(Evaluated {
-                    seed,
+                    seed: r.config.as_ref().map_or(0, |c| c.seed),
                     report: ControllerReport::of(&eps, eval_p),
                     run: Some(r.clone()),
                 });
             }
         }
         if !seeds.is_empty() {
-            out.push((algo, seeds));
+            out.push(Group {
+                label: key.label(),
+                algorithm: Some(key.algorithm()),
+                seeds,
+            });
         }
     }
     Ok(out)
@@ -119,62 +126,79 @@ fn median_seed(seeds: &[Evaluated]) -> &Evaluated {
     order[(order.len() - 1) / 2]
 }
 
-fn pd_report(cfg: &Config, p: f64) -> anyhow::Result<ControllerReport> {
-    let mut pd = cfg.pd();
-    let opts = EvalOptions {
-        p,
-        episodes: cfg.eval.episodes,
-        start: Start::Test,
-        seed: 0,
-    };
-    Ok(evaluate(&mut pd, &cfg.env, &cfg.eval, opts, None)?.1)
+/// The PD controller on the very target trajectories the actors saw: one evaluation per
+/// seed of the runs in `groups` (the evaluation streams derive from the seed alone).
+fn pd_group(cfg: &Config, p: f64, groups: &[Group]) -> anyhow::Result<Group> {
+    let mut seeds: Vec<u64> = groups
+        .iter()
+        .flat_map(|g| g.seeds.iter().map(|e| e.seed))
+        .collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let evals = seeds
+        .into_iter()
+        .map(|seed| {
+            let mut pd = cfg.pd();
+            let opts = EvalOptions {
+                p,
+                episodes: cfg.eval.episodes,
+                start: Start::Test,
+                seed,
+            };
+            Ok(Evaluated {
+                seed,
+                report: evaluate(&mut pd, &cfg.env, &cfg.eval, opts, None)?.1,
+                run: None,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(Group {
+        label: format!("PD (Kp {}, Kd {})", cfg.eval.pd.kp, cfg.eval.pd.kd),
+        algorithm: None,
+        seeds: evals,
+    })
 }
 
 type Metric = fn(&ControllerReport) -> Option<f64>;
 
-#[allow(clippy::too_many_arguments)]
+/// The median-seed row and the mean-over-seeds row of each group.
 fn rows(
     table: &mut Table,
-    pd_gains: (f64, f64),
-    groups: &[(Algorithm, Vec<Evaluated>)],
-    pd: &Evaluated,
+    groups: &[Group],
     metrics: &[(Metric, usize)],
     cfg: &ReportConfig,
     rng: &mut RunRng,
     extra: &[String],
 ) {
-    let single = |t: &mut Table, name: String, e: &Evaluated| {
+    for g in groups {
+        let med = median_seed(&g.seeds);
+        let name = format!("{} (median seed {})", g.label, med.seed);
         let mut row = vec![name.clone()];
         row.extend(extra.iter().cloned());
-        row.extend(metrics.iter().map(|(m, d)| pretty(m(&e.report), *d)));
-        t.pretty.push(row);
+        row.extend(metrics.iter().map(|(m, d)| pretty(m(&med.report), *d)));
+        table.pretty.push(row);
         let mut r = vec![name];
         r.extend(extra.iter().cloned());
         r.extend(
             metrics
                 .iter()
-                .flat_map(|(m, _)| [raw(m(&e.report)), String::new(), String::new()]),
+                .flat_map(|(m, _)| [raw(m(&med.report)), String::new(), String::new()]),
         );
-        t.raw.push(r);
-    };
-    for (algo, seeds) in groups {
-        let med = median_seed(seeds);
-        single(
-            table,
-            format!("{} (median seed {})", algo.label(), med.seed),
-            med,
-        );
+        table.raw.push(r);
+        if g.seeds.len() < 2 {
+            continue;
+        }
         let mut row = vec![format!(
             "{} (mean of {} seeds [{:.0} % CI])",
-            algo.label(),
-            seeds.len(),
+            g.label,
+            g.seeds.len(),
             cfg.confidence * 100.0
         )];
         row.extend(extra.iter().cloned());
-        let mut r = vec![format!("{} (mean of {} seeds)", algo.label(), seeds.len())];
+        let mut r = vec![format!("{} (mean of {} seeds)", g.label, g.seeds.len())];
         r.extend(extra.iter().cloned());
         for (m, d) in metrics {
-            let v: Vec<f64> = seeds.iter().filter_map(|e| m(&e.report)).collect();
+            let v: Vec<f64> = g.seeds.iter().filter_map(|e| m(&e.report)).collect();
             let (lo, hi) = bootstrap_ci(&v, mean, cfg.bootstrap_reps, cfg.confidence, rng);
             let mu = if v.is_empty() { None } else { Some(mean(&v)) };
             row.push(format!(
@@ -188,24 +212,14 @@ fn rows(
         table.pretty.push(row);
         table.raw.push(r);
     }
-    let pd_extra: Vec<String> = extra
-        .iter()
-        .enumerate()
-        .map(|(i, e)| if i == 0 { "-".into() } else { e.clone() })
-        .collect();
-    let name = format!("PD (Kp {}, Kd {})", pd_gains.0, pd_gains.1);
-    let mut row = vec![name.clone()];
-    row.extend(pd_extra.iter().cloned());
-    row.extend(metrics.iter().map(|(m, d)| pretty(m(&pd.report), *d)));
-    table.pretty.push(row);
-    let mut r = vec![name];
-    r.extend(pd_extra);
-    r.extend(
-        metrics
-            .iter()
-            .flat_map(|(m, _)| [raw(m(&pd.report)), String::new(), String::new()]),
-    );
-    table.raw.push(r);
+}
+
+/// The paper's rows for the algorithms of `groups`, once each.
+fn paper_algorithms(groups: &[Group]) -> Vec<Algorithm> {
+    Algorithm::ALL
+        .into_iter()
+        .filter(|a| groups.iter().any(|g| g.algorithm == Some(*a)))
+        .collect()
 }
 
 /// Writes `table3.{md,csv,tex}`, `table4.{md,csv,tex}` and figures 7 and 8; returns the Markdown.
@@ -225,13 +239,10 @@ pub fn report(
     let mut md = String::new();
 
     // Table 3: static target, actors trained at p = 0.
-    let static_groups = evaluated(runs, 0.0, 0.0)?;
+    let mut static_groups = evaluated(runs, 0.0, 0.0)?;
     if !static_groups.is_empty() {
-        let pd = Evaluated {
-            seed: 0,
-            report: pd_report(&base, 0.0)?,
-            run: None,
-        };
+        let pd = pd_group(&base, 0.0, &static_groups)?;
+        static_groups.push(pd);
         let metrics: [(Metric, usize); 6] = [
             (|r| r.settling_time_y, 3),
             (|r| r.steady_state_error_y, 4),
@@ -267,18 +278,9 @@ pub fn report(
             t.csv_headers
                 .extend([n.to_string(), format!("{n}_ci_low"), format!("{n}_ci_high")]);
         }
-        rows(
-            &mut t,
-            (base.eval.pd.kp, base.eval.pd.kd),
-            &static_groups,
-            &pd,
-            &metrics,
-            cfg,
-            &mut rng,
-            &[],
-        );
-        for (algo, _) in &static_groups {
-            let v = paper::table3(*algo);
+        rows(&mut t, &static_groups, &metrics, cfg, &mut rng, &[]);
+        for algo in paper_algorithms(&static_groups) {
+            let v = paper::table3(algo);
             t.pretty.push(
                 std::iter::once(format!("{} (paper)", algo.label()))
                     .chain(v.iter().map(|x| format!("{x:.4}")))
@@ -336,24 +338,19 @@ pub fn report(
             continue;
         }
         any = true;
-        let pd = Evaluated {
-            seed: 0,
-            report: pd_report(&base, eval_p)?,
-            run: None,
-        };
+        let pd = pd_group(&base, eval_p, &groups)?;
+        groups.push(pd);
         rows(
             &mut t,
-            (base.eval.pd.kp, base.eval.pd.kd),
             &groups,
-            &pd,
             &metrics,
             cfg,
             &mut rng,
             &[train_p.to_string(), eval_p.to_string()],
         );
         if eval_p == 0.25 {
-            for (algo, _) in &groups {
-                let v = paper::table4(*algo);
+            for algo in paper_algorithms(&groups) {
+                let v = paper::table4(algo);
                 let name = format!("{} (paper)", algo.label());
                 t.pretty.push(
                     [name.clone(), "0.25".into(), "0.25".into()]
@@ -386,11 +383,12 @@ pub fn report(
     Ok(md)
 }
 
-/// Relative position y and z against time, one evaluation episode (episode 0 of the run's
-/// evaluation seed, replayed exactly) for each algorithm's median-seed actor and the PD.
+/// Relative position y and z against time, one evaluation episode (episode 0 of the median
+/// seed's evaluation, replayed exactly) for each cell's median-seed actor, and the PD on the
+/// same target trajectory.
 fn trajectories(
     dir: &Path,
-    groups: &[(Algorithm, Vec<Evaluated>)],
+    groups: &[Group],
     base: &Config,
     p: f64,
     stem: &str,
@@ -407,22 +405,37 @@ fn trajectories(
             .0
             .remove(0))
     };
-    for (algo, seeds) in groups {
-        let med = median_seed(seeds);
+    let actors: Vec<&Group> = groups.iter().filter(|g| g.algorithm.is_some()).collect();
+    let one_per_algorithm = actors.len() <= Algorithm::ALL.len()
+        && actors
+            .iter()
+            .enumerate()
+            .all(|(i, g)| actors[..i].iter().all(|h| h.algorithm != g.algorithm));
+    let mut pd_seed = None;
+    for (i, g) in actors.iter().enumerate() {
+        let med = median_seed(&g.seeds);
         let Some(run) = &med.run else { continue };
         let Some(cfg) = &run.config else { continue };
         let mut actor = load_actor(&run.dir, &cfg.agent.actor_hidden)?;
         let e = one(&mut actor, cfg, cfg.seed)?;
-        lines.push((
-            format!("{} (seed {})", algo.label(), cfg.seed),
-            color(*algo),
-            e.y,
-            e.z,
-        ));
+        pd_seed.get_or_insert(cfg.seed);
+        let colour = match g.algorithm {
+            Some(a) if one_per_algorithm => color(a),
+            _ => palette(i),
+        };
+        lines.push((format!("{} (seed {})", g.label, cfg.seed), colour, e.y, e.z));
     }
+    // The PD on the first actor's trajectory (with one cell per algorithm the median seeds may
+    // differ; the PD line then pairs with the first).
+    let seed = pd_seed.unwrap_or(0);
     let mut pd = base.pd();
-    let e = one(&mut pd, base, 0)?;
-    lines.push(("PD".into(), plotters::style::RGBColor(90, 90, 90), e.y, e.z));
+    let e = one(&mut pd, base, seed)?;
+    lines.push((
+        format!("PD (seed {seed})"),
+        plotters::style::RGBColor(90, 90, 90),
+        e.y,
+        e.z,
+    ));
     let panel = |title: String, axis: usize| Panel {
         title,
         bands: lines

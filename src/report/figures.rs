@@ -6,6 +6,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::cells::cells;
 use super::runs::{curves, RunInfo};
 use super::stats::{bootstrap_ci, mean};
 use super::ReportConfig;
@@ -192,20 +193,42 @@ pub fn save(dir: &Path, stem: &str, panels: &[Panel], axes: &Axes<'_>) -> anyhow
     Ok(())
 }
 
-/// `figures/learning_curves.{png,svg}` of the experiment's finished runs.
+/// A colour per line: the algorithm's where each algorithm has one setting, else a palette.
+pub fn palette(i: usize) -> RGBColor {
+    const P: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    P[i % P.len()]
+}
+
+/// `figures/learning_curves.{png,svg}` of the experiment's finished runs: one panel per p,
+/// one band per cell (algorithm, variant and other grid values).
 pub fn learning_curves(
     experiment_dir: &Path,
     runs: &[RunInfo],
     cfg: &ReportConfig,
 ) -> anyhow::Result<()> {
-    let done: Vec<&RunInfo> = runs
+    let done: Vec<RunInfo> = runs
         .iter()
-        .filter(|r| r.state == RunState::Done && r.variant.is_none())
+        .filter(|r| r.state == RunState::Done)
+        .cloned()
         .collect();
     if done.is_empty() {
         return Ok(());
     }
-    let all = curves(&done, "return")?;
+    let refs: Vec<&RunInfo> = done.iter().collect();
+    let all = curves(&refs, "return")?;
+    let groups = cells(&done);
+    let one_setting = groups.iter().all(|(k, _)| k.setting == groups[0].0.setting);
     let mut ps: Vec<f64> = done
         .iter()
         .filter_map(|r| r.config.as_ref().map(|c| c.env.p))
@@ -216,29 +239,25 @@ pub fn learning_curves(
     let mut panels = Vec::new();
     for p in ps {
         let mut bands = Vec::new();
-        for algo in Algorithm::ALL {
-            let ids: Vec<&str> = done
-                .iter()
-                .filter(|r| {
-                    r.config
-                        .as_ref()
-                        .is_some_and(|c| c.env.p == p && c.algorithm == algo)
-                })
-                .map(|r| r.id.as_str())
-                .collect();
+        for (i, (key, members)) in groups
+            .iter()
+            .filter(|(_, m)| m[0].config.as_ref().is_some_and(|c| c.env.p == p))
+            .enumerate()
+        {
             let seeds: Vec<Vec<f64>> = all
                 .iter()
-                .filter(|(id, _)| ids.contains(&id.as_str()))
+                .filter(|(id, _)| members.iter().any(|m| m.id == *id))
                 .map(|(_, c)| smooth(c, cfg.window))
                 .collect();
-            if !seeds.is_empty() {
-                let label = format!("{} (n={})", algo.label(), seeds.len());
-                bands.push(Band {
-                    label,
-                    color: color(algo),
-                    points: band(&seeds, cfg, &mut rng),
-                });
-            }
+            bands.push(Band {
+                label: format!("{} (n={})", key.label(), seeds.len()),
+                color: if one_setting {
+                    color(key.algorithm())
+                } else {
+                    palette(i)
+                },
+                points: band(&seeds, cfg, &mut rng),
+            });
         }
         panels.push(Panel {
             title: format!("p = {p}"),

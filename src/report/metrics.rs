@@ -10,6 +10,8 @@ pub struct RunMetrics {
     pub average_reward: f64,
     /// Population variance of the raw return over the late window.
     pub reward_variance: f64,
+    /// Median R_f over the late window: the late-stage score.
+    pub late_median: f64,
     /// First 1-based episode whose trailing mean of R_f reaches the threshold.
     pub episodes_to_threshold: Option<usize>,
     /// First 1-based episode whose raw return reaches the threshold.
@@ -23,6 +25,10 @@ pub struct MetricSettings {
     pub threshold: f64,
     /// Episodes in the trailing mean (10; fewer at the start of a run).
     pub window: usize,
+    /// Where the late window starts, as a fraction of the run's length (0.5).
+    pub late_from: f64,
+    /// Where it ends (exclusive), as a fraction of the run's length (1.0).
+    pub late_to: f64,
 }
 
 impl Default for MetricSettings {
@@ -30,19 +36,28 @@ impl Default for MetricSettings {
         Self {
             threshold: -40.0,
             window: 10,
+            late_from: 0.5,
+            late_to: 1.0,
         }
     }
 }
 
-/// First episode of the late window of a run of `episodes`: episodes 1000..1999 of 2000,
-/// rescaled proportionally (the second half).
-pub fn late_start(episodes: usize) -> usize {
-    episodes / 2
+impl MetricSettings {
+    /// The late window of a run of `episodes`, 0-based `[start, end)`: episodes 1000..1999
+    /// of 2000 at the defaults (the second half), the same fractions of any other length.
+    pub fn late_window(&self, episodes: usize) -> (usize, usize) {
+        let at = |f: f64| ((f * episodes as f64).round() as usize).min(episodes);
+        (at(self.late_from), at(self.late_to).max(at(self.late_from)))
+    }
 }
 
-/// The definitions in plain Rust, for one run's returns in episode order.
+/// The definitions in plain Rust, for one run's returns in episode order: the independent
+/// check of [`per_run`] in the tests.
 pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> RunMetrics {
-    let late = &returns[late_start(returns.len())..];
+    let (a, b) = s.late_window(returns.len());
+    let late = &returns[a..b];
+    let mut late_final = returns_final[a..b].to_vec();
+    late_final.sort_by(f64::total_cmp);
     let trailing = |e: usize| {
         let w = &returns_final[(e + 1).saturating_sub(s.window)..=e];
         w.iter().sum::<f64>() / w.len() as f64
@@ -50,6 +65,7 @@ pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> R
     RunMetrics {
         average_reward: crate::metrics::mean(late.iter().copied()),
         reward_variance: crate::metrics::population_variance(late),
+        late_median: crate::metrics::quantile(&late_final, 0.5),
         episodes_to_threshold: (0..returns_final.len())
             .find(|&e| trailing(e) >= s.threshold)
             .map(|e| e + 1),
@@ -60,18 +76,24 @@ pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> R
     }
 }
 
-/// The same metrics with polars, for every run of `episodes` (columns `run`, `episode`,
-/// `return`, `return_final`, `late_start` = [`late_start`] of the run's length). Returns one row per run:
-/// `run, average_reward, reward_variance, episodes_to_threshold, episodes_to_threshold_raw`.
+/// The Table 2 metrics of every run of `episodes` (columns `run`, `episode`, `return`,
+/// `return_final`, `late_start` and `late_end` = [`MetricSettings::late_window`] of the run's
+/// length): the one place they are defined. Returns one row per run: `run, average_reward,
+/// reward_variance, late_median, episodes_to_threshold, episodes_to_threshold_raw`.
 pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame> {
     let sorted = episodes.sort(["run", "episode"], SortMultipleOptions::default());
     let late = sorted
         .clone()
-        .filter(col("episode").gt_eq(col("late_start")))
+        .filter(
+            col("episode")
+                .gt_eq(col("late_start"))
+                .and(col("episode").lt(col("late_end"))),
+        )
         .group_by([col("run")])
         .agg([
             col("return").mean().alias("average_reward"),
             col("return").var(0).alias("reward_variance"),
+            col("return_final").median().alias("late_median"),
         ]);
     let shifted: Vec<Expr> = (0..s.window)
         .map(|k| col("return_final").shift(lit(k as i64)).over([col("run")]))
@@ -101,6 +123,27 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
         .collect()
 }
 
+/// The metrics of one run's curve held in memory (`auvtrack train`'s summary), through
+/// [`per_run`].
+pub fn of_curve(
+    returns: &[f64],
+    returns_final: &[f64],
+    s: MetricSettings,
+) -> PolarsResult<RunMetrics> {
+    let n = returns.len();
+    let (a, b) = s.late_window(n);
+    let lf = df!(
+        "run" => vec!["run"; n],
+        "episode" => (0..n as u64).collect::<Vec<u64>>(),
+        "return" => returns,
+        "return_final" => returns_final,
+        "late_start" => vec![a as u64; n],
+        "late_end" => vec![b as u64; n],
+    )?
+    .lazy();
+    Ok(row(&per_run(lf, s)?, 0)?.1)
+}
+
 /// Reads the metrics of `run` out of a [`per_run`] frame.
 pub fn row(df: &DataFrame, i: usize) -> PolarsResult<(String, RunMetrics)> {
     let f = |name: &str| -> PolarsResult<Option<f64>> {
@@ -117,6 +160,7 @@ pub fn row(df: &DataFrame, i: usize) -> PolarsResult<(String, RunMetrics)> {
         RunMetrics {
             average_reward: f("average_reward")?.unwrap_or(f64::NAN),
             reward_variance: f("reward_variance")?.unwrap_or(f64::NAN),
+            late_median: f("late_median")?.unwrap_or(f64::NAN),
             episodes_to_threshold: f("episodes_to_threshold")?.map(|v| v as usize),
             episodes_to_threshold_raw: f("episodes_to_threshold_raw")?.map(|v| v as usize),
         },
@@ -128,10 +172,10 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
 
-    fn frame(runs: &[(&str, Vec<f64>, Vec<f64>)]) -> LazyFrame {
+    fn frame(runs: &[(&str, Vec<f64>, Vec<f64>)], s: MetricSettings) -> LazyFrame {
         let mut run = vec![];
         let mut episode = vec![];
-        let (mut ret, mut retf, mut n) = (vec![], vec![], vec![]);
+        let (mut ret, mut retf, mut n, mut m) = (vec![], vec![], vec![], vec![]);
         // Rows out of order: the polars path must sort.
         for (name, r, rf) in runs.iter().rev() {
             for e in (0..r.len()).rev() {
@@ -139,33 +183,22 @@ mod tests {
                 episode.push(e as u64);
                 ret.push(r[e]);
                 retf.push(rf[e]);
-                n.push(late_start(r.len()) as u64);
+                let (a, b) = s.late_window(r.len());
+                n.push(a as u64);
+                m.push(b as u64);
             }
         }
-        df!("run" => run, "episode" => episode, "return" => ret, "return_final" => retf, "late_start" => n).unwrap().lazy()
+        df!("run" => run, "episode" => episode, "return" => ret, "return_final" => retf, "late_start" => n, "late_end" => m).unwrap().lazy()
     }
 
-    #[test]
-    fn polars_path_equals_the_reference_on_synthetic_runs() {
-        let mut rng = crate::rng::RunRng::seed_from_u64(5);
-        let mut runs = vec![];
-        for (k, len) in [40usize, 41, 100, 7].into_iter().enumerate() {
-            let r: Vec<f64> = (0..len)
-                .map(|e| -200.0 + 4.0 * e as f64 + rng.random_range(-30.0..30.0))
-                .collect();
-            let rf: Vec<f64> = r.iter().map(|v| v - rng.random_range(0.0..20.0)).collect();
-            runs.push((["a", "b", "c", "d"][k], r, rf));
-        }
-        // A run that reaches -40 at its first episode, and one that never does.
-        runs.push(("first", vec![-10.0; 12], vec![-20.0; 12]));
-        runs.push(("never", vec![-90.0; 12], vec![-95.0; 12]));
-        let s = MetricSettings::default();
-        let df = per_run(frame(&runs), s).unwrap();
+    fn check(runs: &[(&str, Vec<f64>, Vec<f64>)], s: MetricSettings) {
+        let df = per_run(frame(runs, s), s).unwrap();
         assert_eq!(df.height(), runs.len());
         for i in 0..df.height() {
             let (name, got) = row(&df, i).unwrap();
             let (_, r, rf) = runs.iter().find(|x| x.0 == name).unwrap();
             let want = reference(r, rf, s);
+            assert!((got.late_median - want.late_median).abs() < 1e-9, "{name}");
             assert!(
                 (got.average_reward - want.average_reward).abs() < 1e-9,
                 "{name}"
@@ -183,6 +216,34 @@ mod tests {
                 "{name}"
             );
         }
+    }
+
+    #[test]
+    fn polars_path_equals_the_reference_on_synthetic_runs() {
+        let mut rng = crate::rng::RunRng::seed_from_u64(5);
+        let mut runs = vec![];
+        for (k, len) in [40usize, 41, 100, 7].into_iter().enumerate() {
+            let r: Vec<f64> = (0..len)
+                .map(|e| -200.0 + 4.0 * e as f64 + rng.random_range(-30.0..30.0))
+                .collect();
+            let rf: Vec<f64> = r.iter().map(|v| v - rng.random_range(0.0..20.0)).collect();
+            runs.push((["a", "b", "c", "d"][k], r, rf));
+        }
+        // A run that reaches -40 at its first episode, and one that never does.
+        runs.push(("first", vec![-10.0; 12], vec![-20.0; 12]));
+        runs.push(("never", vec![-90.0; 12], vec![-95.0; 12]));
+        // The defaults, and a late window that is not the second half.
+        for s in [
+            MetricSettings::default(),
+            MetricSettings {
+                late_from: 0.25,
+                late_to: 0.8,
+                ..Default::default()
+            },
+        ] {
+            check(&runs, s);
+        }
+        let s = MetricSettings::default();
         let first = reference(&runs[4].1, &runs[4].2, s);
         assert_eq!(
             (first.episodes_to_threshold, first.episodes_to_threshold_raw),

@@ -1,9 +1,11 @@
 //! Aggregating an experiment's runs into the paper's tables and figures (polars).
 
+pub mod cells;
 pub mod controllers;
 pub mod figures;
 pub mod metrics;
 pub mod paper;
+pub mod run_table;
 pub mod runs;
 pub mod stats;
 pub mod table;
@@ -16,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 use crate::rng::RunRng;
+use cells::{axis_value, cells, varying_axes, CellKey};
 use metrics::{per_run, row, MetricSettings, RunMetrics};
 use runs::{discover, scan_episodes, RunInfo};
 use table::{pretty, raw, Table};
@@ -34,6 +37,11 @@ pub struct ReportConfig {
     pub threshold: f64,
     /// Episodes of the trailing mean (and of the smoothing in the figure).
     pub window: usize,
+    /// Where the late stage (average reward, variance, late-stage score) starts, as a fraction
+    /// of each run's own length.
+    pub late_from: f64,
+    /// Where it ends (exclusive), as a fraction of each run's length.
+    pub late_to: f64,
 }
 
 impl Default for ReportConfig {
@@ -44,6 +52,61 @@ impl Default for ReportConfig {
             confidence: 0.95,
             threshold: -40.0,
             window: 10,
+            late_from: 0.5,
+            late_to: 1.0,
+        }
+    }
+}
+
+impl ReportConfig {
+    /// The per-run metric settings of this report.
+    pub fn metrics(&self) -> MetricSettings {
+        MetricSettings {
+            threshold: self.threshold,
+            window: self.window,
+            late_from: self.late_from,
+            late_to: self.late_to,
+        }
+    }
+
+    /// Checks the ranges, naming the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let ok = |c: bool, key: &str, allowed: &str| {
+            if c {
+                Ok(())
+            } else {
+                Err(format!("report.{key}: allowed: {allowed}"))
+            }
+        };
+        ok(self.window >= 1, "window", "at least 1")?;
+        ok(
+            (0.0..1.0).contains(&self.confidence) && self.confidence > 0.0,
+            "confidence",
+            "(0, 1)",
+        )?;
+        ok(
+            0.0 <= self.late_from && self.late_from < self.late_to && self.late_to <= 1.0,
+            "late_from",
+            "0 <= late_from < late_to <= 1",
+        )
+    }
+
+    /// "episodes 1000..1999 of 2000" for the run lengths present.
+    pub fn late_stage_text(&self, lengths: &[usize]) -> String {
+        let mut lengths = lengths.to_vec();
+        lengths.sort_unstable();
+        lengths.dedup();
+        let parts: Vec<String> = lengths
+            .iter()
+            .map(|&n| {
+                let (a, b) = self.metrics().late_window(n);
+                format!("episodes {a}..{} of {n}", b.saturating_sub(1))
+            })
+            .collect();
+        if parts.is_empty() {
+            "no runs".into()
+        } else {
+            parts.join(", ")
         }
     }
 }
@@ -89,19 +152,19 @@ impl Aggregate {
     }
 }
 
-/// One (variant, algorithm, p) cell of Table 2.
+/// One cell of Table 2: a point of the plan (setting, algorithm, p) with its seeds.
 #[derive(Debug, Clone)]
 pub struct Cell {
-    /// Variant name, if the experiment has variants.
-    pub variant: Option<String>,
+    /// The plan's point.
+    pub key: CellKey,
     /// Algorithm.
     pub algorithm: Algorithm,
     /// Target-motion probability.
     pub p: f64,
     /// Finished runs.
     pub done: usize,
-    /// Failed runs.
-    pub failed: usize,
+    /// Failed runs, with their seeds and reasons.
+    pub failed: Vec<(u64, String)>,
     /// Started but unfinished runs.
     pub partial: usize,
     /// Average reward.
@@ -114,40 +177,28 @@ pub struct Cell {
     pub episodes_raw: Aggregate,
 }
 
-/// Groups runs by cell, in a stable order.
-fn cell_key(r: &RunInfo) -> Option<(Option<String>, usize, u64)> {
-    let c = r.config.as_ref()?;
-    let algo = Algorithm::ALL.iter().position(|a| *a == c.algorithm)?;
-    Some((r.variant.clone(), algo, c.env.p.to_bits()))
-}
-
 /// Per-run metrics of every finished run, by id.
 pub fn run_metrics(
     runs: &[RunInfo],
     s: MetricSettings,
 ) -> anyhow::Result<Vec<(String, RunMetrics)>> {
     let done: Vec<&RunInfo> = runs.iter().filter(|r| r.state == RunState::Done).collect();
-    let df = per_run(scan_episodes(&done)?, s)?;
+    if done.is_empty() {
+        return Ok(Vec::new());
+    }
+    let df = per_run(scan_episodes(&done, s)?, s)?;
     (0..df.height()).map(|i| Ok(row(&df, i)?)).collect()
 }
 
-/// Table 2 cells of the experiment in `experiment_dir`.
-pub fn table2_cells(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<Cell>> {
-    let s = MetricSettings {
-        threshold: cfg.threshold,
-        window: cfg.window,
-    };
-    let metrics = run_metrics(runs, s)?;
-    let mut keys: Vec<_> = runs.iter().filter_map(cell_key).collect();
-    keys.sort();
-    keys.dedup();
+/// Table 2 cells of the experiment's runs.
+pub fn table2_cells(
+    runs: &[RunInfo],
+    metrics: &[(String, RunMetrics)],
+    cfg: &ReportConfig,
+) -> Vec<Cell> {
     let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
-    let mut cells = Vec::new();
-    for key in keys {
-        let members: Vec<&RunInfo> = runs
-            .iter()
-            .filter(|r| cell_key(r).as_ref() == Some(&key))
-            .collect();
+    let mut out = Vec::new();
+    for (key, members) in cells(runs) {
         let m: Vec<&RunMetrics> = members
             .iter()
             .filter_map(|r| metrics.iter().find(|(id, _)| *id == r.id).map(|(_, m)| m))
@@ -156,12 +207,20 @@ pub fn table2_cells(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<
             |f: fn(&RunMetrics) -> Option<f64>| m.iter().filter_map(|x| f(x)).collect::<Vec<f64>>();
         let count = |pred: fn(&RunState) -> bool| members.iter().filter(|r| pred(&r.state)).count();
         let config = members[0].config.as_ref().expect("keyed runs have configs");
-        cells.push(Cell {
-            variant: key.0.clone(),
+        let failed = members
+            .iter()
+            .filter_map(|r| match &r.state {
+                RunState::Failed(why) => {
+                    Some((r.config.as_ref().map_or(0, |c| c.seed), why.clone()))
+                }
+                _ => None,
+            })
+            .collect();
+        out.push(Cell {
             algorithm: config.algorithm,
             p: config.env.p,
             done: count(|s| *s == RunState::Done),
-            failed: count(|s| matches!(s, RunState::Failed(_))),
+            failed,
             partial: count(|s| matches!(s, RunState::Partial | RunState::Pending)),
             average_reward: Aggregate::of(&col(|x| Some(x.average_reward)), cfg, &mut rng),
             reward_variance: Aggregate::of(&col(|x| Some(x.reward_variance)), cfg, &mut rng),
@@ -175,19 +234,22 @@ pub fn table2_cells(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<
                 cfg,
                 &mut rng,
             ),
+            key,
         });
     }
-    Ok(cells)
+    out
 }
 
 /// Table 2 as a [`Table`].
 pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
-    let has_variants = cells.iter().any(|c| c.variant.is_some());
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let (axes, has_variants) = varying_axes(&keys);
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut t = Table {
         headers: ["algorithm", "p"].map(String::from).to_vec(),
         ..Table::default()
     };
+    t.headers.extend(axes.iter().cloned());
     if has_variants {
         t.headers.push("variant".into());
     }
@@ -206,45 +268,51 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
         "paper".into(),
         format!("episodes to {} (single raw R)", cfg.threshold),
     ]);
-    t.csv_headers = [
-        "algorithm",
-        "p",
-        "variant",
-        "seeds_done",
-        "seeds_failed",
-        "seeds_unfinished",
-        "average_reward_mean",
-        "average_reward_ci_low",
-        "average_reward_ci_high",
-        "average_reward_iqm",
-        "paper_average_reward",
-        "reward_variance_mean",
-        "reward_variance_ci_low",
-        "reward_variance_ci_high",
-        "reward_variance_iqm",
-        "paper_reward_variance",
-        "episodes_mean",
-        "episodes_ci_low",
-        "episodes_ci_high",
-        "episodes_iqm",
-        "episodes_reached",
-        "paper_episodes",
-        "episodes_raw_mean",
-        "episodes_raw_ci_low",
-        "episodes_raw_ci_high",
-        "episodes_raw_reached",
-    ]
-    .map(String::from)
-    .to_vec();
+    t.csv_headers = ["algorithm", "p"].map(String::from).to_vec();
+    t.csv_headers.extend(axes.iter().cloned());
+    t.csv_headers.extend(
+        [
+            "variant",
+            "seeds_done",
+            "seeds_failed",
+            "seeds_unfinished",
+            "average_reward_mean",
+            "average_reward_ci_low",
+            "average_reward_ci_high",
+            "average_reward_iqm",
+            "paper_average_reward",
+            "reward_variance_mean",
+            "reward_variance_ci_low",
+            "reward_variance_ci_high",
+            "reward_variance_iqm",
+            "paper_reward_variance",
+            "episodes_mean",
+            "episodes_ci_low",
+            "episodes_ci_high",
+            "episodes_iqm",
+            "episodes_reached",
+            "paper_episodes",
+            "episodes_raw_mean",
+            "episodes_raw_ci_low",
+            "episodes_raw_ci_high",
+            "episodes_raw_reached",
+        ]
+        .map(String::from),
+    );
     for c in cells {
         let paper = paper::table2(c.algorithm, c.p);
-        let flag = if c.failed + c.partial > 0 { " (!)" } else { "" };
+        let flag = if c.failed.len() + c.partial > 0 {
+            " (!)"
+        } else {
+            ""
+        };
         let mut row = vec![c.algorithm.label().to_string(), format!("{}", c.p)];
+        row.extend(axes.iter().map(|a| axis_value(&c.key, a)));
         if has_variants {
-            row.push(c.variant.clone().unwrap_or_default());
+            row.push(c.key.setting.variant.clone().unwrap_or_default());
         }
         row.extend([
-            format!("{}/{}/{}{flag}", c.done, c.failed, c.partial),
+            format!("{}/{}/{}{flag}", c.done, c.failed.len(), c.partial),
             c.average_reward.pretty(2),
             pretty(Some(c.average_reward.iqm), 2),
             pretty(paper.map(|p| p.0), 2),
@@ -273,12 +341,10 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
                 raw(Some(x.iqm)),
             ]
         };
-        let mut r = vec![
-            c.algorithm.name().to_string(),
-            format!("{}", c.p),
-            c.variant.clone().unwrap_or_default(),
-        ];
-        r.extend([c.done, c.failed, c.partial].map(|v| v.to_string()));
+        let mut r = vec![c.algorithm.name().to_string(), format!("{}", c.p)];
+        r.extend(axes.iter().map(|a| axis_value(&c.key, a)));
+        r.push(c.key.setting.variant.clone().unwrap_or_default());
+        r.extend([c.done, c.failed.len(), c.partial].map(|v| v.to_string()));
         r.extend(a(&c.average_reward));
         r.push(raw(paper.map(|p| p.0)));
         r.extend(a(&c.reward_variance));
@@ -293,26 +359,73 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
     t
 }
 
-/// Writes `table2.{md,csv,tex}` and the learning-curve figure into `experiment_dir`; returns
-/// the Markdown.
-pub fn report(experiment_dir: &Path, cfg: &ReportConfig) -> anyhow::Result<String> {
-    let runs = discover(experiment_dir)?;
-    let cells = table2_cells(&runs, cfg)?;
+/// Which runs a report covers, by config and variant.
+pub type RunSelection<'a> = &'a dyn Fn(&crate::config::Config, Option<&str>) -> bool;
+
+/// Reads the runs of `experiment_dir` that `select` admits and writes `runs.{csv,parquet}`
+/// (every run's metrics), `table2.{md,csv,tex}`, Tables 3 and 4 and the figures into `out`;
+/// returns the Markdown. A pure function of the run records.
+pub fn report(
+    experiment_dir: &Path,
+    out: &Path,
+    cfg: &ReportConfig,
+    select: RunSelection,
+) -> anyhow::Result<String> {
+    cfg.validate().map_err(anyhow::Error::msg)?;
+    let mut runs = discover(experiment_dir)?;
+    runs.retain(|r| {
+        r.config
+            .as_ref()
+            .is_some_and(|c| select(c, r.variant.as_deref()))
+    });
+    let metrics = run_metrics(&runs, cfg.metrics())?;
+    run_table::write(out, &runs, &metrics)?;
+    let cells = table2_cells(&runs, &metrics, cfg);
     let t = table2(&cells, cfg);
     let name = experiment_dir
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("experiment");
     let total: usize = cells.iter().map(|c| c.done).sum();
-    let md = format!(
-        "# Table 2: {name}\n\n{} finished runs in {} cells. Average reward and variance over the second half of each run \
-         (episodes 1000..1999 of 2000); episodes to {} from the trailing {}-episode mean of R_f (1-based). \
-         Across seeds: mean with a {:.0} % percentile-bootstrap interval ({} resamples) and the IQM. \
-         (!) marks cells with failed or unfinished runs.\n\n",
-        total, cells.len(), cfg.threshold, cfg.window, cfg.confidence * 100.0, cfg.bootstrap_reps
+    let lengths: Vec<usize> = runs
+        .iter()
+        .filter(|r| r.state == RunState::Done)
+        .filter_map(|r| r.config.as_ref().map(|c| c.train.episodes))
+        .collect();
+    let intro = format!(
+        "# Table 2: {name}\n\n{} finished runs in {} cells. Average reward and variance of the raw return over the late stage \
+         ({}; 0-based); episodes to {} from the trailing {}-episode mean of R_f (fewer episodes at the start of a run), and from a single raw \
+         episode (1-based, over the runs that reached it). Across seeds: mean with a {:.0} % percentile-bootstrap interval ({} resamples) \
+         and the IQM. (!) marks cells with failed or unfinished runs.\n\n",
+        total,
+        cells.len(),
+        cfg.late_stage_text(&lengths),
+        cfg.threshold,
+        cfg.window,
+        cfg.confidence * 100.0,
+        cfg.bootstrap_reps
     );
-    let md = t.write_all(experiment_dir, "table2", &md, &format!("Table 2 ({name})"))?;
-    figures::learning_curves(experiment_dir, &runs, cfg).context("learning-curve figure")?;
-    let controllers = controllers::report(experiment_dir, &runs, cfg).context("Tables 3 and 4")?;
+    let failures: Vec<String> = cells
+        .iter()
+        .flat_map(|c| {
+            c.failed
+                .iter()
+                .map(move |(seed, why)| format!("- {} p={} seed {seed}: {why}", c.key.label(), c.p))
+        })
+        .collect();
+    let mut md = t.write_all(out, "table2", &intro, &format!("Table 2 ({name})"))?;
+    if !failures.is_empty() {
+        let list = format!(
+            "\nFailed runs (results, not retried):\n\n{}\n",
+            failures.join("\n")
+        );
+        md += &list;
+        let path = out.join("table2.md");
+        let mut text = std::fs::read_to_string(&path)?;
+        text += &list;
+        crate::fsutil::write_atomic(&path, text.as_bytes())?;
+    }
+    figures::learning_curves(out, &runs, cfg).context("learning-curve figure")?;
+    let controllers = controllers::report(out, &runs, cfg).context("Tables 3 and 4")?;
     Ok(md + "\n" + &controllers)
 }

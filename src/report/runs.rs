@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use polars::prelude::*;
 
+use super::metrics::MetricSettings;
 use crate::config::Config;
 use crate::experiment::{RunDir, RunState};
 
@@ -21,6 +22,8 @@ pub struct RunInfo {
     pub config: Option<Config>,
     /// The variant name, if any.
     pub variant: Option<String>,
+    /// The grid values of the run's cell (`key`, value), in the spec's order.
+    pub cell: Vec<(String, serde_json::Value)>,
 }
 
 /// Every run directory under `experiment_dir`, sorted by id.
@@ -47,6 +50,11 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
         let variant = meta
             .as_ref()
             .and_then(|m| m["variant"].as_str().map(str::to_string));
+        let cell = meta
+            .as_ref()
+            .and_then(|m| m["cell"].as_object())
+            .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+            .unwrap_or_default();
         let state = RunDir { path: path.clone() }.state();
         runs.push(RunInfo {
             id,
@@ -54,23 +62,28 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
             state,
             config,
             variant,
+            cell,
         });
     }
     runs.sort_by(|a, b| a.id.cmp(&b.id));
     Ok(runs)
 }
 
-/// A lazy scan of the finished runs' `episodes.parquet`, with `run` and `late_start` columns.
-pub fn scan_episodes(runs: &[&RunInfo]) -> anyhow::Result<LazyFrame> {
+/// A lazy scan of the finished runs' `episodes.parquet`, with `run`, `late_start` and
+/// `late_end` columns (the late window of each run's own length).
+pub fn scan_episodes(runs: &[&RunInfo], s: MetricSettings) -> anyhow::Result<LazyFrame> {
     let frames = runs
         .iter()
         .map(|r| {
             let path = PlRefPath::try_from_path(&r.dir.join("episodes.parquet"))?;
-            let n = super::metrics::late_start(r.config.as_ref().map_or(0, |c| c.train.episodes))
-                as u64;
+            let (a, b) = s.late_window(r.config.as_ref().map_or(0, |c| c.train.episodes));
             Ok(LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
                 .select([col("episode"), col("return"), col("return_final")])
-                .with_columns([lit(r.id.as_str()).alias("run"), lit(n).alias("late_start")]))
+                .with_columns([
+                    lit(r.id.as_str()).alias("run"),
+                    lit(a as u64).alias("late_start"),
+                    lit(b as u64).alias("late_end"),
+                ]))
         })
         .collect::<PolarsResult<Vec<_>>>()?;
     anyhow::ensure!(!frames.is_empty(), "no finished runs to report");
@@ -79,7 +92,7 @@ pub fn scan_episodes(runs: &[&RunInfo]) -> anyhow::Result<LazyFrame> {
 
 /// The `return` column of each run, in episode order, keyed by run id.
 pub fn curves(runs: &[&RunInfo], column: &str) -> anyhow::Result<Vec<(String, Vec<f64>)>> {
-    let df = scan_episodes(runs)?
+    let df = scan_episodes(runs, MetricSettings::default())?
         .select([col("run"), col("episode"), col(column)])
         .sort(["run", "episode"], SortMultipleOptions::default())
         .collect()?;

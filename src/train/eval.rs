@@ -5,7 +5,7 @@ use serde::Serialize;
 use super::record::{Recorder, TrajectorySource};
 use super::training::step_record;
 use crate::config::EvalConfig;
-use crate::env::{EnvConfig, EpisodeSums, Policy, Start, TrackingEnv};
+use crate::env::{EnvConfig, Policy, Start, TrackingEnv};
 use crate::metrics::{
     mean, overshoot, quantile, settling_time, steady_state_error, windowed_abs, Summary,
 };
@@ -35,9 +35,6 @@ pub struct EvalEpisode {
     /// Return at kappa_final.
     #[serde(rename = "return")]
     pub return_: f64,
-    /// The episode's sums.
-    #[serde(skip)]
-    pub sums: EpisodeSums,
     /// Settling time of y (s; NaN if it never settles).
     pub settling_time_y: f64,
     /// Settling time of z (s).
@@ -212,7 +209,6 @@ pub fn evaluate(
         if let Some(r) = recorder.as_deref_mut() {
             r.trajectory(
                 TrajectorySource::Evaluation { p: opts.p, episode },
-                start,
                 &trajectory,
             )?;
         }
@@ -229,7 +225,6 @@ pub fn evaluate(
             p: opts.p,
             episode,
             return_: cfg.episode_return(&sums, cfg.kappa_final),
-            sums,
             settling_time_y: settling_time(&y, dt, band),
             settling_time_z: settling_time(&z, dt, band),
             overshoot_y: overshoot(&y),

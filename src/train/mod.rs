@@ -5,7 +5,5 @@ mod record;
 mod training;
 
 pub use eval::{evaluate, ControllerReport, EvalEpisode, EvalOptions};
-pub use record::{
-    EpisodeRecord, Level, MemoryRecorder, Recorder, StepRecord, Tee, TrajectorySource,
-};
+pub use record::{EpisodeRecord, Level, MemoryRecorder, Recorder, StepRecord, TrajectorySource};
 pub use training::{train, TrainError, Trained, TrainingState};

@@ -96,13 +96,8 @@ pub trait Recorder {
     fn evaluation(&mut self, _episode: &super::EvalEpisode) -> anyhow::Result<()> {
         Ok(())
     }
-    /// A recorded trajectory (training or evaluation), starting at eta_0 `start`.
-    fn trajectory(
-        &mut self,
-        source: TrajectorySource,
-        start: [f64; 2],
-        steps: &[StepRecord],
-    ) -> anyhow::Result<()>;
+    /// A recorded trajectory (training or evaluation).
+    fn trajectory(&mut self, source: TrajectorySource, steps: &[StepRecord]) -> anyhow::Result<()>;
     /// A log line.
     fn log(&mut self, level: Level, message: &str) -> anyhow::Result<()>;
     /// Training can be resumed from `state` (between episodes): keep it if you want that.
@@ -125,41 +120,11 @@ impl Recorder for MemoryRecorder {
         self.episodes.push(*record);
         Ok(())
     }
-    fn trajectory(
-        &mut self,
-        _: TrajectorySource,
-        _: [f64; 2],
-        _: &[StepRecord],
-    ) -> anyhow::Result<()> {
+    fn trajectory(&mut self, _: TrajectorySource, _: &[StepRecord]) -> anyhow::Result<()> {
         self.trajectories += 1;
         Ok(())
     }
     fn log(&mut self, _: Level, _: &str) -> anyhow::Result<()> {
         Ok(())
-    }
-}
-
-/// Forwards every event to each of several recorders.
-pub struct Tee<'a>(pub Vec<&'a mut dyn Recorder>);
-
-impl Recorder for Tee<'_> {
-    fn episode(&mut self, record: &EpisodeRecord) -> anyhow::Result<()> {
-        self.0.iter_mut().try_for_each(|r| r.episode(record))
-    }
-    fn evaluation(&mut self, e: &super::EvalEpisode) -> anyhow::Result<()> {
-        self.0.iter_mut().try_for_each(|r| r.evaluation(e))
-    }
-    fn trajectory(
-        &mut self,
-        source: TrajectorySource,
-        start: [f64; 2],
-        steps: &[StepRecord],
-    ) -> anyhow::Result<()> {
-        self.0
-            .iter_mut()
-            .try_for_each(|r| r.trajectory(source, start, steps))
-    }
-    fn log(&mut self, level: Level, message: &str) -> anyhow::Result<()> {
-        self.0.iter_mut().try_for_each(|r| r.log(level, message))
     }
 }

@@ -140,7 +140,6 @@ pub fn train(
 
         // 3: reset the initial state s_0
         let mut obs = env.reset(Start::Train, kappa, &mut s.env_rng);
-        let start = env.eta().into();
         // 4: for each step
         while env.steps() < cfg.env.steps_per_episode {
             // 6: a_t = mu(s_t) + exploration noise (uniform random before learning starts)
@@ -221,7 +220,7 @@ pub fn train(
         };
         recorder.episode(&record)?;
         if record_steps {
-            recorder.trajectory(TrajectorySource::Training { episode }, start, &trajectory)?;
+            recorder.trajectory(TrajectorySource::Training { episode }, &trajectory)?;
         }
         s.next_episode = episode + 1;
         if checkpoint_due(s.next_episode, t.episodes, t.checkpoint_every) {

@@ -1,0 +1,180 @@
+//! Cells of an experiment's plan: a variant and the grid values a run was made at, read
+//! from what the runner records in each run's `config.json`. Seeds aggregate within a cell.
+
+use std::cmp::Ordering;
+
+use serde_json::Value;
+
+use super::runs::RunInfo;
+use crate::replay::Algorithm;
+
+/// One grid value, ordered numerically when it is a number.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AxisValue {
+    /// A number (`env.p`, `replay.offset_b`, ...).
+    Number(f64),
+    /// Anything else, as recorded.
+    Text(String),
+}
+
+impl AxisValue {
+    fn of(v: &Value) -> Self {
+        match v.as_f64() {
+            Some(x) => AxisValue::Number(x),
+            None => AxisValue::Text(v.as_str().map_or_else(|| v.to_string(), str::to_string)),
+        }
+    }
+}
+
+impl std::fmt::Display for AxisValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AxisValue::Number(x) => write!(f, "{x}"),
+            AxisValue::Text(s) => f.write_str(s),
+        }
+    }
+}
+
+impl Eq for AxisValue {}
+
+impl Ord for AxisValue {
+    fn cmp(&self, other: &Self) -> Ordering {
+        match (self, other) {
+            (AxisValue::Number(a), AxisValue::Number(b)) => a.total_cmp(b),
+            (AxisValue::Number(_), AxisValue::Text(_)) => Ordering::Less,
+            (AxisValue::Text(_), AxisValue::Number(_)) => Ordering::Greater,
+            (AxisValue::Text(a), AxisValue::Text(b)) => a.cmp(b),
+        }
+    }
+}
+
+impl PartialOrd for AxisValue {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Where a run sits in the plan besides its algorithm and p (the paper's two axes, which
+/// every table and figure shows anyway): its variant and its other grid values.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Default)]
+pub struct Setting {
+    /// The variant's name, if the spec has variants.
+    pub variant: Option<String>,
+    /// The other grid axes, by key, in the spec's order.
+    pub axes: Vec<(String, AxisValue)>,
+}
+
+impl Setting {
+    /// The setting of run `r`.
+    pub fn of(r: &RunInfo) -> Self {
+        Self {
+            variant: r.variant.clone(),
+            axes: r
+                .cell
+                .iter()
+                .filter(|(k, _)| k != "algorithm" && k != "env.p")
+                .map(|(k, v)| (k.clone(), AxisValue::of(v)))
+                .collect(),
+        }
+    }
+
+    /// `offset_b=0.000001 [variant]`, or empty for the plain paper cell.
+    pub fn label(&self) -> String {
+        let mut parts: Vec<String> = self
+            .axes
+            .iter()
+            .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
+            .collect();
+        if let Some(v) = &self.variant {
+            parts.push(format!("[{v}]"));
+        }
+        parts.join(" ")
+    }
+}
+
+/// A cell: a setting, an algorithm and a p.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct CellKey {
+    /// Variant and other grid values.
+    pub setting: Setting,
+    /// Index in [`Algorithm::ALL`] (the paper's order).
+    algorithm: usize,
+    /// p, ordered.
+    p: AxisValue,
+}
+
+impl CellKey {
+    /// The cell of run `r` (None without a readable config).
+    pub fn of(r: &RunInfo) -> Option<Self> {
+        let c = r.config.as_ref()?;
+        Some(Self {
+            setting: Setting::of(r),
+            algorithm: Algorithm::ALL.iter().position(|a| *a == c.algorithm)?,
+            p: AxisValue::Number(c.env.p),
+        })
+    }
+
+    /// The algorithm.
+    pub fn algorithm(&self) -> Algorithm {
+        Algorithm::ALL[self.algorithm]
+    }
+
+    /// `AERDPG offset_b=0.000001 [variant]`.
+    pub fn label(&self) -> String {
+        let setting = self.setting.label();
+        if setting.is_empty() {
+            self.algorithm().label().to_string()
+        } else {
+            format!("{} {setting}", self.algorithm().label())
+        }
+    }
+}
+
+/// Every cell of `runs`, in order (setting, algorithm, p), with its members.
+pub fn cells(runs: &[RunInfo]) -> Vec<(CellKey, Vec<&RunInfo>)> {
+    let mut out: Vec<(CellKey, Vec<&RunInfo>)> = Vec::new();
+    for r in runs {
+        let Some(key) = CellKey::of(r) else { continue };
+        match out.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, members)) => members.push(r),
+            None => out.push((key, vec![r])),
+        }
+    }
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// The grid axes (besides algorithm and p) whose value differs between cells, and whether
+/// the cells have variants: the columns a table needs.
+pub fn varying_axes(keys: &[&CellKey]) -> (Vec<String>, bool) {
+    let mut names: Vec<String> = Vec::new();
+    for k in keys {
+        for (name, _) in &k.setting.axes {
+            if !names.contains(name) {
+                names.push(name.clone());
+            }
+        }
+    }
+    let value = |k: &CellKey, name: &str| {
+        k.setting
+            .axes
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.clone())
+    };
+    names.retain(|name| {
+        let first = keys.first().and_then(|k| value(k, name));
+        keys.iter().any(|k| value(k, name) != first)
+    });
+    let variants = keys.iter().any(|k| k.setting.variant.is_some());
+    (names, variants)
+}
+
+/// The value of grid axis `name` in cell `key`, for a table column.
+pub fn axis_value(key: &CellKey, name: &str) -> String {
+    key.setting
+        .axes
+        .iter()
+        .find(|(n, _)| n == name)
+        .map_or("-".into(), |(_, v)| v.to_string())
+}

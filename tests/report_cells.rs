@@ -1,0 +1,282 @@
+//! The report follows the plan: one row per cell (variant x every grid axis), seeds counted
+//! within it, numbers equal to an independent computation from the runs' episodes.parquet;
+//! and `auvtrack train`'s summary uses the same definitions as the report.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use polars::prelude::*;
+
+/// Two values of an extra grid axis (agent.tau) x two variants x 2 seeds: 4 cells of 2 runs.
+const SPEC: &str = r#"
+[experiment]
+name = "cells"
+seeds = 2
+[grid]
+algorithm = ["ddpg"]
+"env.p" = [0.0]
+"agent.tau" = [0.01, 0.05]
+[env]
+steps_per_episode = 50
+[agent]
+actor_hidden = [16, 16]
+critic_state_hidden = [16]
+critic_action_hidden = [16]
+critic_joint_hidden = [16]
+batch_size = 16
+[replay]
+capacity = 500
+[train]
+episodes = 16
+trajectory_every = 0
+[eval]
+episodes = 2
+p = [0.0]
+[[variant]]
+name = "plain"
+[[variant]]
+name = "noisy"
+"agent.exploration_std" = 0.3
+"#;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_auvtrack")
+}
+
+fn sweep(dir: &Path) -> PathBuf {
+    let spec = dir.join("cells.toml");
+    std::fs::write(&spec, SPEC).unwrap();
+    let results = dir.join("r");
+    let out = Command::new(bin())
+        .args(["run", spec.to_str().unwrap(), "--results"])
+        .arg(&results)
+        .args(["--jobs", "2"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(results.join("cells"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    results.join("cells")
+}
+
+fn read_csv(path: &Path) -> DataFrame {
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .unwrap()
+        .finish()
+        .unwrap()
+}
+
+/// Mean of the raw return over episodes n/2..n of one run, read straight from its Parquet.
+fn late_mean(run: &Path) -> f64 {
+    let df = ParquetReader::new(std::fs::File::open(run.join("episodes.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    let r: Vec<f64> = df
+        .column("return")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let late = &r[r.len() / 2..];
+    late.iter().sum::<f64>() / late.len() as f64
+}
+
+#[test]
+fn table2_has_one_row_per_cell_of_the_plan_with_numbers_from_the_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path());
+    let table = read_csv(&exp.join("table2.csv"));
+    assert_eq!(table.height(), 4, "{table}");
+    let tau = table
+        .column("agent.tau")
+        .unwrap()
+        .cast(&DataType::Float64)
+        .unwrap();
+    let tau = tau.f64().unwrap();
+    let variant = table.column("variant").unwrap().str().unwrap().clone();
+    let done = table.column("seeds_done").unwrap().i64().unwrap().clone();
+    let mean = table
+        .column("average_reward_mean")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+
+    // The same numbers from the run directories themselves.
+    for i in 0..table.height() {
+        let (t, v) = (tau.get(i).unwrap(), variant.get(i).unwrap());
+        assert_eq!(done.get(i), Some(2), "tau {t} {v}: seeds");
+        let members: Vec<PathBuf> = std::fs::read_dir(&exp)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.join("DONE").exists())
+            .filter(|p| {
+                let meta: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(p.join("config.json")).unwrap())
+                        .unwrap();
+                meta["variant"] == v && meta["config"]["agent"]["tau"].as_f64() == Some(t)
+            })
+            .collect();
+        assert_eq!(members.len(), 2, "tau {t} {v}");
+        let want = members.iter().map(|p| late_mean(p)).sum::<f64>() / 2.0;
+        let got = mean.get(i).unwrap();
+        assert!(
+            (got - want).abs() < 1e-9 * want.abs().max(1.0),
+            "tau {t} {v}: {got} vs {want}"
+        );
+    }
+
+    // The per-run table names every run with its cell, and the caption the window used.
+    let runs = read_csv(&exp.join("runs.csv"));
+    assert_eq!(runs.height(), 8);
+    for col in [
+        "variant",
+        "agent.tau",
+        "seed",
+        "late_median",
+        "episodes_to_threshold",
+    ] {
+        assert!(runs.column(col).is_ok(), "runs.csv lacks {col}");
+    }
+    let md = std::fs::read_to_string(exp.join("table2.md")).unwrap();
+    assert!(md.contains("episodes 8..15 of 16"), "{md}");
+    // Every cell has its line in the learning-curve figure.
+    let svg = std::fs::read_to_string(exp.join("figures/learning_curves.svg")).unwrap();
+    for label in [
+        "tau=0.01 [plain]",
+        "tau=0.05 [plain]",
+        "tau=0.01 [noisy]",
+        "tau=0.05 [noisy]",
+    ] {
+        assert!(svg.contains(label), "the figure lacks {label}");
+    }
+}
+
+#[test]
+fn only_variant_selects_by_variant_name_in_plan_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path());
+    let plan = Command::new(bin())
+        .args([
+            "plan",
+            dir.path().join("cells.toml").to_str().unwrap(),
+            "--results",
+        ])
+        .arg(dir.path().join("r"))
+        .args(["--only", "variant=noisy"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&plan.stdout);
+    assert!(text.contains(": 4 runs"), "{text}");
+    assert!(text.contains("states: 4 done"), "{text}");
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&exp)
+        .args(["--only", "variant=noisy"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = read_csv(&exp.join("subsets/variant=noisy/table2.csv"));
+    assert_eq!(table.height(), 2);
+    // The full report's tables are untouched.
+    assert_eq!(read_csv(&exp.join("table2.csv")).height(), 4);
+}
+
+#[test]
+fn train_summary_and_report_agree_on_every_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path());
+    let runs = read_csv(&exp.join("runs.csv"));
+    for i in 0..runs.height() {
+        let id = runs.column("run").unwrap().str().unwrap().get(i).unwrap();
+        let meta: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(exp.join(id).join("config.json")).unwrap(),
+        )
+        .unwrap();
+        let c = &meta["config"];
+        let out = Command::new(bin())
+            .args(["train", "--algo", "ddpg", "--p", "0", "--episodes", "16"])
+            .args(["--seed", &c["seed"].to_string()])
+            .args(["--set", &format!("agent.tau={}", c["agent"]["tau"])])
+            .args([
+                "--set",
+                &format!("agent.exploration_std={}", c["agent"]["exploration_std"]),
+            ])
+            .args([
+                "--set",
+                "env.steps_per_episode=50",
+                "--set",
+                "replay.capacity=500",
+            ])
+            .args([
+                "--set",
+                "agent.actor_hidden=[16, 16]",
+                "--set",
+                "agent.critic_state_hidden=[16]",
+            ])
+            .args([
+                "--set",
+                "agent.critic_action_hidden=[16]",
+                "--set",
+                "agent.critic_joint_hidden=[16]",
+            ])
+            .args([
+                "--set",
+                "agent.batch_size=16",
+                "--set",
+                "train.trajectory_every=0",
+            ])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary = text.lines().find(|l| l.starts_with("# summary")).unwrap();
+        let median = runs
+            .column("late_median")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .get(i)
+            .unwrap();
+        assert!(
+            summary.contains(&format!("median R_f {median:.3}")),
+            "{id}: report says late median {median:.3}; train says {summary}"
+        );
+        let to = runs
+            .column("episodes_to_threshold")
+            .unwrap()
+            .cast(&DataType::Int64)
+            .unwrap()
+            .i64()
+            .unwrap()
+            .get(i)
+            .map_or("never".to_string(), |e| e.to_string());
+        assert!(
+            summary.contains(&format!("(trailing 10 R_f) {to};")),
+            "{id}: report says {to}; train says {summary}"
+        );
+    }
+}
