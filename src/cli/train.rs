@@ -29,7 +29,9 @@ pub struct TrainArgs {
     /// Run seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Override a config key, e.g. --set agent.batch_size=128 (repeatable).
+    /// Override a config key, e.g. --set agent.batch_size=128 (repeatable). Learning starts
+    /// when the replay buffer is full (SPEC §2: replay.capacity steps, which it follows) unless
+    /// train.learning_starts is set.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
 }
