@@ -454,6 +454,7 @@ fn trajectories(
     let axes = Axes {
         x_label: "time (s)",
         x_step: base.env.dt,
+        x_origin: 0.0,
         y_label: "relative position (m)",
         reference: Some(0.0),
         y_limits: (-2.0, 2.0),

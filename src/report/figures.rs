@@ -36,8 +36,10 @@ pub struct Panel {
 pub struct Axes<'a> {
     /// X-axis label.
     pub x_label: &'a str,
-    /// X value of point i is `i * x_step`.
+    /// X value of point i is `x_origin + i * x_step`.
     pub x_step: f64,
+    /// X value of the first point.
+    pub x_origin: f64,
     /// Y-axis label.
     pub y_label: &'a str,
     /// A horizontal reference line (the -40 threshold, or 0).
@@ -94,7 +96,8 @@ where
             .max()
             .unwrap_or(1)
             .max(2) as f64;
-        let x_max = (len - 1.0) * axes.x_step;
+        let x_min = axes.x_origin;
+        let x_max = x_min + (len - 1.0) * axes.x_step;
         let finite = |v: &f64| v.is_finite();
         let lows = panel
             .bands
@@ -111,22 +114,45 @@ where
         let pad = 0.05 * (hi - lo).abs().max(1e-3);
         let y_min = (lo - pad).max(axes.y_limits.0);
         let y_max = (hi + pad).min(axes.y_limits.1).max(y_min + 1e-3);
+        // Values beyond the limits are drawn at the edge; the title says so.
+        let clipped = panel
+            .bands
+            .iter()
+            .flat_map(|b| &b.points)
+            .any(|p| p.0.is_finite() && (p.0 < axes.y_limits.0 || p.0 > axes.y_limits.1));
+        let title = if clipped {
+            format!(
+                "{} (beyond [{}, {}]: at the edge)",
+                panel.title,
+                tick(axes.y_limits.0, 0),
+                tick(axes.y_limits.1, 0)
+            )
+        } else {
+            panel.title.clone()
+        };
         let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, ("sans-serif", 22))
+            .caption(&title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..x_max, y_min..y_max)
+            .build_cartesian_2d(x_min..x_max, y_min..y_max)
             .map_err(err)?;
+        // Ticks as a reader writes them: integers where the axis counts, no "-0".
+        let x_digits = if axes.x_step.fract() == 0.0 { 0 } else { 1 };
+        let y_digits = digits_for(y_max - y_min);
+        let x_fmt = move |v: &f64| tick(*v, x_digits);
+        let y_fmt = move |v: &f64| tick(*v, y_digits);
         chart
             .configure_mesh()
             .x_desc(axes.x_label)
             .y_desc(axes.y_label)
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(err)?;
         let clip = |v: f64| v.clamp(y_min, y_max);
-        let x = |i: usize| i as f64 * axes.x_step;
+        let x = |i: usize| x_min + i as f64 * axes.x_step;
         for b in &panel.bands {
             if b.points.iter().any(|p| p.1 != p.2) {
                 let upper = b.points.iter().enumerate().map(|(i, p)| (x(i), clip(p.2)));
@@ -155,7 +181,7 @@ where
         if let Some(r) = axes.reference {
             chart
                 .draw_series(DashedLineSeries::new(
-                    [(0.0, r), (x_max, r)],
+                    [(x_min, r), (x_max, r)],
                     6,
                     4,
                     BLACK.stroke_width(1),
@@ -174,6 +200,30 @@ where
     }
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// Decimals that tell ticks apart over a span.
+fn digits_for(span: f64) -> usize {
+    if span >= 20.0 {
+        0
+    } else if span >= 2.0 {
+        1
+    } else {
+        2
+    }
+}
+
+/// A tick label with `digits` decimals, never "-0".
+fn tick(v: f64, digits: usize) -> String {
+    let s = format!("{v:.digits$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        s.trim_start_matches('-').to_string()
+    } else {
+        s
+    }
 }
 
 /// Writes `stem.png` and `stem.svg` of the panels.
@@ -268,9 +318,11 @@ pub fn learning_curves(
     let axes = Axes {
         x_label: "episode",
         x_step: 1.0,
+        x_origin: 0.0,
         y_label: &label,
         reference: Some(cfg.threshold),
-        y_limits: (-300.0, 0.0),
+        // The converged region and the way there; a collapse shows as a line on the floor.
+        y_limits: (-150.0, 0.0),
     };
     save(
         &experiment_dir.join("figures"),

@@ -12,6 +12,8 @@ pub struct RunMetrics {
     pub reward_variance: f64,
     /// Median R_f over the late window: the late-stage score.
     pub late_median: f64,
+    /// Lowest trailing-window mean of R_f over the late window.
+    pub late_trailing_min: f64,
     /// First 1-based episode whose trailing mean of R_f reaches the threshold.
     pub episodes_to_threshold: Option<usize>,
     /// First 1-based episode whose raw return reaches the threshold.
@@ -29,6 +31,9 @@ pub struct MetricSettings {
     pub late_from: f64,
     /// Where it ends (exclusive), as a fraction of the run's length (1.0).
     pub late_to: f64,
+    /// A run that reached the threshold collapses late if its trailing mean of R_f falls
+    /// below this in the late window (-100: worse than any tracker, near the untrained ~-150).
+    pub collapse_below: f64,
 }
 
 impl Default for MetricSettings {
@@ -38,7 +43,16 @@ impl Default for MetricSettings {
             window: 10,
             late_from: 0.5,
             late_to: 1.0,
+            collapse_below: -100.0,
         }
+    }
+}
+
+impl RunMetrics {
+    /// A late collapse: the run had learned (reached the threshold) and then fell below
+    /// `collapse_below` in the late window.
+    pub fn collapsed(&self, s: MetricSettings) -> bool {
+        self.episodes_to_threshold.is_some() && self.late_trailing_min < s.collapse_below
     }
 }
 
@@ -66,6 +80,7 @@ pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> R
         average_reward: crate::metrics::mean(late.iter().copied()),
         reward_variance: crate::metrics::population_variance(late),
         late_median: crate::metrics::quantile(&late_final, 0.5),
+        late_trailing_min: (a..b).map(trailing).fold(f64::INFINITY, f64::min),
         episodes_to_threshold: (0..returns_final.len())
             .find(|&e| trailing(e) >= s.threshold)
             .map(|e| e + 1),
@@ -106,6 +121,15 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
     let trailing = sorted
         .clone()
         .with_column(polars::lazy::dsl::mean_horizontal(shifted, true)?.alias("trailing"));
+    let late_trailing = trailing
+        .clone()
+        .filter(
+            col("episode")
+                .gt_eq(col("late_start"))
+                .and(col("episode").lt(col("late_end"))),
+        )
+        .group_by([col("run")])
+        .agg([col("trailing").min().alias("late_trailing_min")]);
     let crossed = first(
         trailing,
         col("trailing").gt_eq(lit(s.threshold)),
@@ -117,7 +141,8 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
         "episodes_to_threshold_raw",
     );
     let left = || JoinArgs::new(JoinType::Left);
-    late.join(crossed, [col("run")], [col("run")], left())
+    late.join(late_trailing, [col("run")], [col("run")], left())
+        .join(crossed, [col("run")], [col("run")], left())
         .join(crossed_raw, [col("run")], [col("run")], left())
         .sort(["run"], SortMultipleOptions::default())
         .collect()
@@ -161,6 +186,7 @@ pub fn row(df: &DataFrame, i: usize) -> PolarsResult<(String, RunMetrics)> {
             average_reward: f("average_reward")?.unwrap_or(f64::NAN),
             reward_variance: f("reward_variance")?.unwrap_or(f64::NAN),
             late_median: f("late_median")?.unwrap_or(f64::NAN),
+            late_trailing_min: f("late_trailing_min")?.unwrap_or(f64::NAN),
             episodes_to_threshold: f("episodes_to_threshold")?.map(|v| v as usize),
             episodes_to_threshold_raw: f("episodes_to_threshold_raw")?.map(|v| v as usize),
         },
@@ -199,6 +225,10 @@ mod tests {
             let (_, r, rf) = runs.iter().find(|x| x.0 == name).unwrap();
             let want = reference(r, rf, s);
             assert!((got.late_median - want.late_median).abs() < 1e-9, "{name}");
+            assert!(
+                (got.late_trailing_min - want.late_trailing_min).abs() < 1e-9,
+                "{name}"
+            );
             assert!(
                 (got.average_reward - want.average_reward).abs() < 1e-9,
                 "{name}"

@@ -1,6 +1,7 @@
 //! Aggregating an experiment's runs into the paper's tables and figures (polars).
 
 pub mod cells;
+pub mod claims;
 pub mod controllers;
 pub mod figures;
 pub mod metrics;
@@ -8,6 +9,7 @@ pub mod paper;
 pub mod run_table;
 pub mod runs;
 pub mod stats;
+pub mod survival;
 pub mod table;
 
 use std::path::Path;
@@ -42,6 +44,9 @@ pub struct ReportConfig {
     pub late_from: f64,
     /// Where it ends (exclusive), as a fraction of each run's length.
     pub late_to: f64,
+    /// A run that reached the threshold and whose trailing mean of R_f then falls below this
+    /// in the late stage is a late collapse.
+    pub collapse_below: f64,
 }
 
 impl Default for ReportConfig {
@@ -54,6 +59,7 @@ impl Default for ReportConfig {
             window: 10,
             late_from: 0.5,
             late_to: 1.0,
+            collapse_below: -100.0,
         }
     }
 }
@@ -66,6 +72,7 @@ impl ReportConfig {
             window: self.window,
             late_from: self.late_from,
             late_to: self.late_to,
+            collapse_below: self.collapse_below,
         }
     }
 
@@ -379,7 +386,7 @@ pub fn report(
             .is_some_and(|c| select(c, r.variant.as_deref()))
     });
     let metrics = run_metrics(&runs, cfg.metrics())?;
-    run_table::write(out, &runs, &metrics)?;
+    run_table::write(out, &runs, &metrics, cfg.metrics())?;
     let cells = table2_cells(&runs, &metrics, cfg);
     let t = table2(&cells, cfg);
     let name = experiment_dir
@@ -425,6 +432,9 @@ pub fn report(
         text += &list;
         crate::fsutil::write_atomic(&path, text.as_bytes())?;
     }
+    let statistics = claims::write(out, &runs, &metrics, cfg).context("statistics")?;
+    md += "\n";
+    md += &statistics;
     figures::learning_curves(out, &runs, cfg).context("learning-curve figure")?;
     let controllers = controllers::report(out, &runs, cfg).context("Tables 3 and 4")?;
     Ok(md + "\n" + &controllers)

@@ -6,7 +6,7 @@ use std::path::Path;
 use polars::prelude::*;
 
 use super::cells::Setting;
-use super::metrics::RunMetrics;
+use super::metrics::{MetricSettings, RunMetrics};
 use super::runs::RunInfo;
 use crate::experiment::RunState;
 
@@ -15,8 +15,9 @@ pub fn write(
     experiment_dir: &Path,
     runs: &[RunInfo],
     metrics: &[(String, RunMetrics)],
+    s: MetricSettings,
 ) -> anyhow::Result<()> {
-    let mut df = frame(runs, metrics)?;
+    let mut df = frame(runs, metrics, s)?;
     let tmp = experiment_dir.join(".runs.csv.tmp");
     CsvWriter::new(std::fs::File::create(&tmp)?).finish(&mut df)?;
     std::fs::rename(&tmp, experiment_dir.join("runs.csv"))?;
@@ -27,9 +28,13 @@ pub fn write(
 }
 
 /// The table: `run, variant, <grid axes>, algorithm, p, seed, episodes, state, reason,
-/// average_reward, reward_variance, late_median, episodes_to_threshold,
-/// episodes_to_threshold_raw`.
-pub fn frame(runs: &[RunInfo], metrics: &[(String, RunMetrics)]) -> PolarsResult<DataFrame> {
+/// average_reward, reward_variance, late_median, late_trailing_min, late_collapse,
+/// episodes_to_threshold, episodes_to_threshold_raw`.
+pub fn frame(
+    runs: &[RunInfo],
+    metrics: &[(String, RunMetrics)],
+    s: MetricSettings,
+) -> PolarsResult<DataFrame> {
     let runs: Vec<&RunInfo> = runs.iter().filter(|r| r.config.is_some()).collect();
     let m = |r: &RunInfo| metrics.iter().find(|(id, _)| *id == r.id).map(|(_, m)| *m);
     let text =
@@ -89,6 +94,16 @@ pub fn frame(runs: &[RunInfo], metrics: &[(String, RunMetrics)]) -> PolarsResult
             num(&|r| m(r).map(|m| m.reward_variance)),
         ),
         Column::new("late_median".into(), num(&|r| m(r).map(|m| m.late_median))),
+        Column::new(
+            "late_trailing_min".into(),
+            num(&|r| m(r).map(|m| m.late_trailing_min)),
+        ),
+        Column::new(
+            "late_collapse".into(),
+            runs.iter()
+                .map(|r| m(r).map(|m| m.collapsed(s)))
+                .collect::<Vec<Option<bool>>>(),
+        ),
         Column::new(
             "episodes_to_threshold".into(),
             int(&|r| m(r).and_then(|m| m.episodes_to_threshold.map(|e| e as u64))),

@@ -49,6 +49,68 @@ pub fn bootstrap_ci(
     )
 }
 
+/// Probability of improvement P(X > Y) + P(X = Y) / 2 of a run of X over a run of Y (the
+/// Mann-Whitney U statistic over n m, as rliable defines it for one task). NaN if either is
+/// empty.
+pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> f64 {
+    if x.is_empty() || y.is_empty() {
+        return f64::NAN;
+    }
+    let mut wins = 0.0;
+    for &a in x {
+        for &b in y {
+            wins += if a > b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    wins / (x.len() * y.len()) as f64
+}
+
+/// Percentile-bootstrap interval of a statistic of two independent samples, resampling each
+/// with replacement on its own (rliable's stratified bootstrap: the strata are the two
+/// algorithms' runs).
+pub fn bootstrap_ci2(
+    x: &[f64],
+    y: &[f64],
+    statistic: fn(&[f64], &[f64]) -> f64,
+    reps: usize,
+    confidence: f64,
+    rng: &mut RunRng,
+) -> (f64, f64) {
+    if x.is_empty() || y.is_empty() || reps == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let (mut rx, mut ry) = (vec![0.0; x.len()], vec![0.0; y.len()]);
+    let mut stats: Vec<f64> = (0..reps)
+        .map(|_| {
+            rx.iter_mut()
+                .for_each(|v| *v = x[rng.random_range(0..x.len())]);
+            ry.iter_mut()
+                .for_each(|v| *v = y[rng.random_range(0..y.len())]);
+            statistic(&rx, &ry)
+        })
+        .collect();
+    stats.sort_by(f64::total_cmp);
+    let tail = (1.0 - confidence) / 2.0;
+    (
+        crate::metrics::quantile(&stats, tail),
+        crate::metrics::quantile(&stats, 1.0 - tail),
+    )
+}
+
+/// Share of `scores` above `tau` for each `tau` (a performance profile; rliable's run-score
+/// distribution).
+pub fn performance_profile(scores: &[f64], taus: &[f64]) -> Vec<f64> {
+    taus.iter()
+        .map(|&t| scores.iter().filter(|&&s| s > t).count() as f64 / scores.len().max(1) as f64)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -60,6 +122,47 @@ mod tests {
         assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 100.0, -50.0, 5.0, 6.0]), 3.5);
         assert_eq!(iqm(&[7.0]), 7.0);
         assert_eq!(iqm(&[1.0, 2.0, 3.0]), 2.0);
+    }
+
+    #[test]
+    fn probability_of_improvement_of_identical_laws_is_one_half_and_of_disjoint_ones_one() {
+        let mut rng = RunRng::seed_from_u64(3);
+        let dist = Exp::new(1.0).unwrap();
+        let x: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
+        // The same sample against itself: every pair is a tie or a win either way, exactly 0.5.
+        assert_eq!(probability_of_improvement(&x, &x), 0.5);
+        // Two samples of 10 runs of one law: the interval holds 0.5 at about its nominal rate
+        // (the stratified bootstrap's coverage).
+        let trials = 200;
+        let covered = (0..trials)
+            .filter(|_| {
+                let a: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
+                let b: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
+                let (lo, hi) =
+                    bootstrap_ci2(&a, &b, probability_of_improvement, 1000, 0.95, &mut rng);
+                lo <= 0.5 && 0.5 <= hi
+            })
+            .count();
+        let rate = covered as f64 / trials as f64;
+        assert!((0.88..=0.99).contains(&rate), "coverage {rate}");
+        let y: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
+        // Disjoint: every x above every y.
+        let above: Vec<f64> = y.iter().map(|v| v + 100.0).collect();
+        assert_eq!(probability_of_improvement(&above, &y), 1.0);
+        assert_eq!(probability_of_improvement(&y, &above), 0.0);
+        let (lo, hi) = bootstrap_ci2(&above, &y, probability_of_improvement, 500, 0.95, &mut rng);
+        assert_eq!((lo, hi), (1.0, 1.0));
+        // A hand count: x = [1, 2, 3], y = [2, 2]: wins 0 + 1 + 2, ties 2 * 0.5... over 6.
+        assert_eq!(
+            probability_of_improvement(&[1.0, 2.0, 3.0], &[2.0, 2.0]),
+            3.0 / 6.0
+        );
+    }
+
+    #[test]
+    fn performance_profile_counts_the_scores_above_each_tau() {
+        let p = performance_profile(&[-50.0, -30.0, -20.0, -20.0], &[-60.0, -30.0, -20.0, 0.0]);
+        assert_eq!(p, vec![1.0, 0.5, 0.0, 0.0]);
     }
 
     #[test]

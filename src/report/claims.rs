@@ -1,0 +1,435 @@
+//! The statistics a reviewer asks of Table 2 (rliable, Agarwal et al. 2021, as the reference):
+//! per cell the mean and IQM of the late-stage score with stratified-bootstrap intervals,
+//! episodes to the threshold as Kaplan-Meier with censoring (its median and interval), the
+//! share of late collapses; per p and setting the probability that AERDPG improves on DDPG
+//! and on PER-DDPG; the Kaplan-Meier and performance-profile figures.
+
+use std::path::Path;
+
+use super::cells::{axis_value, cells, varying_axes, CellKey, Setting};
+use super::figures::{color, palette, save, Axes, Band, Panel};
+use super::metrics::RunMetrics;
+use super::runs::RunInfo;
+use super::stats::{
+    bootstrap_ci, bootstrap_ci2, iqm, mean, performance_profile, probability_of_improvement,
+};
+use super::survival::{kaplan_meier, km_median, reached_by, Time};
+use super::table::{pretty, raw, Table};
+use super::ReportConfig;
+use crate::experiment::RunState;
+use crate::replay::Algorithm;
+use crate::rng::RunRng;
+
+/// One cell's finished runs with their metrics.
+struct CellRuns<'a> {
+    key: CellKey,
+    p: f64,
+    runs: Vec<(&'a RunInfo, RunMetrics)>,
+}
+
+impl CellRuns<'_> {
+    fn scores(&self) -> Vec<f64> {
+        self.runs.iter().map(|(_, m)| m.late_median).collect()
+    }
+
+    fn times(&self) -> Vec<Time> {
+        self.runs
+            .iter()
+            .map(|(r, m)| Time {
+                event: m.episodes_to_threshold,
+                length: r.config.as_ref().map_or(0, |c| c.train.episodes),
+            })
+            .collect()
+    }
+}
+
+fn finished<'a>(runs: &'a [RunInfo], metrics: &[(String, RunMetrics)]) -> Vec<CellRuns<'a>> {
+    cells(runs)
+        .into_iter()
+        .filter_map(|(key, members)| {
+            let done: Vec<(&RunInfo, RunMetrics)> = members
+                .into_iter()
+                .filter(|r| r.state == RunState::Done)
+                .filter_map(|r| {
+                    let m = metrics.iter().find(|(id, _)| *id == r.id)?.1;
+                    Some((r, m))
+                })
+                .collect();
+            let p = done.first()?.0.config.as_ref()?.env.p;
+            Some(CellRuns { key, p, runs: done })
+        })
+        .collect()
+}
+
+/// The KM median's bootstrap interval (resampling the cell's runs); `None` bounds mean "not
+/// reached by half the runs within their length".
+fn km_median_ci(
+    times: &[Time],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> (Option<usize>, Option<usize>) {
+    use rand::RngExt;
+    let reps = cfg.bootstrap_reps.min(2000);
+    if times.is_empty() || reps == 0 {
+        return (None, None);
+    }
+    let mut medians: Vec<f64> = (0..reps)
+        .map(|_| {
+            let sample: Vec<Time> = (0..times.len())
+                .map(|_| times[rng.random_range(0..times.len())])
+                .collect();
+            km_median(&sample).map_or(f64::INFINITY, |e| e as f64)
+        })
+        .collect();
+    medians.sort_by(f64::total_cmp);
+    let tail = (1.0 - cfg.confidence) / 2.0;
+    let q = |f: f64| {
+        let v = medians[((f * (reps - 1) as f64).round() as usize).min(reps - 1)];
+        v.is_finite().then_some(v as usize)
+    };
+    (q(tail), q(1.0 - tail))
+}
+
+fn episodes_text(e: Option<usize>) -> String {
+    e.map_or("not reached".into(), |e| e.to_string())
+}
+
+/// Writes `statistics.{md,csv,tex}`, `improvement.{md,csv,tex}` and the figures
+/// `episodes_to_threshold` and `performance_profile` into `out`; returns the Markdown.
+pub fn write(
+    out: &Path,
+    runs: &[RunInfo],
+    metrics: &[(String, RunMetrics)],
+    cfg: &ReportConfig,
+) -> anyhow::Result<String> {
+    let cells = finished(runs, metrics);
+    if cells.is_empty() {
+        return Ok(String::new());
+    }
+    let s = cfg.metrics();
+    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let (axes, has_variants) = varying_axes(&keys);
+
+    // Per cell.
+    let mut t = Table {
+        headers: ["algorithm", "p"].map(String::from).to_vec(),
+        ..Table::default()
+    };
+    t.headers.extend(axes.iter().cloned());
+    if has_variants {
+        t.headers.push("variant".into());
+    }
+    t.headers.extend([
+        "runs".to_string(),
+        format!("late-stage score, mean [{pct} CI]"),
+        format!("IQM [{pct} CI]"),
+        format!(
+            "episodes to {} (Kaplan-Meier median [{pct} CI])",
+            cfg.threshold
+        ),
+        "reached".into(),
+        "late collapses".into(),
+    ]);
+    t.csv_headers = ["algorithm", "p"].map(String::from).to_vec();
+    t.csv_headers.extend(axes.iter().cloned());
+    t.csv_headers.extend(
+        [
+            "variant",
+            "runs",
+            "score_mean",
+            "score_mean_ci_low",
+            "score_mean_ci_high",
+            "score_iqm",
+            "score_iqm_ci_low",
+            "score_iqm_ci_high",
+            "km_median_episodes",
+            "km_median_ci_low",
+            "km_median_ci_high",
+            "reached",
+            "late_collapses",
+        ]
+        .map(String::from),
+    );
+    for c in &cells {
+        let scores = c.scores();
+        let (mlo, mhi) = bootstrap_ci(&scores, mean, cfg.bootstrap_reps, cfg.confidence, &mut rng);
+        let (ilo, ihi) = bootstrap_ci(&scores, iqm, cfg.bootstrap_reps, cfg.confidence, &mut rng);
+        let times = c.times();
+        let median = km_median(&times);
+        let (klo, khi) = km_median_ci(&times, cfg, &mut rng);
+        let reached = c
+            .runs
+            .iter()
+            .filter(|(_, m)| m.episodes_to_threshold.is_some())
+            .count();
+        let collapses = c.runs.iter().filter(|(_, m)| m.collapsed(s)).count();
+        let n = c.runs.len();
+        let mut row = vec![c.key.algorithm().label().to_string(), c.p.to_string()];
+        row.extend(axes.iter().map(|a| axis_value(&c.key, a)));
+        if has_variants {
+            row.push(c.key.setting.variant.clone().unwrap_or_default());
+        }
+        row.extend([
+            n.to_string(),
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(mean(&scores)), 2),
+                pretty(Some(mlo), 2),
+                pretty(Some(mhi), 2)
+            ),
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(iqm(&scores)), 2),
+                pretty(Some(ilo), 2),
+                pretty(Some(ihi), 2)
+            ),
+            format!(
+                "{} [{}, {}]",
+                episodes_text(median),
+                episodes_text(klo),
+                episodes_text(khi)
+            ),
+            format!("{reached}/{n}"),
+            format!("{collapses}/{n}"),
+        ]);
+        t.pretty.push(row);
+        let opt = |e: Option<usize>| e.map_or(String::new(), |e| e.to_string());
+        let mut r = vec![c.key.algorithm().name().to_string(), c.p.to_string()];
+        r.extend(axes.iter().map(|a| axis_value(&c.key, a)));
+        r.push(c.key.setting.variant.clone().unwrap_or_default());
+        r.extend([
+            n.to_string(),
+            raw(Some(mean(&scores))),
+            raw(Some(mlo)),
+            raw(Some(mhi)),
+            raw(Some(iqm(&scores))),
+            raw(Some(ilo)),
+            raw(Some(ihi)),
+            opt(median),
+            opt(klo),
+            opt(khi),
+            reached.to_string(),
+            collapses.to_string(),
+        ]);
+        t.raw.push(r);
+    }
+    let lengths: Vec<usize> = cells
+        .iter()
+        .flat_map(|c| c.times().into_iter().map(|t| t.length))
+        .collect();
+    let intro = format!(
+        "# Statistics of the runs\n\nLate-stage score: the median R_f of each run over the late stage ({}). Across runs: mean and \
+         IQM with {pct} percentile intervals from {} bootstrap resamples of the cell's runs (rliable's stratified bootstrap, one \
+         stratum per cell). Episodes to {}: Kaplan-Meier over the cell's runs, the first episode whose trailing {}-episode mean of \
+         R_f reaches it, with runs that never reach it censored at their length; the median is the first episode by which half the \
+         runs are estimated to have reached it (\"not reached\": half never did), its interval from {} resamples. A late collapse: \
+         a run that reached {} and whose trailing mean then fell below {} in the late stage.\n\n",
+        cfg.late_stage_text(&lengths),
+        cfg.bootstrap_reps,
+        cfg.threshold,
+        cfg.window,
+        cfg.bootstrap_reps.min(2000),
+        cfg.threshold,
+        cfg.collapse_below,
+    );
+    let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
+
+    // AERDPG against the others, per setting and p.
+    let mut t = Table {
+        headers: ["p"].map(String::from).to_vec(),
+        ..Table::default()
+    };
+    t.headers.extend(axes.iter().cloned());
+    if has_variants {
+        t.headers.push("variant".into());
+    }
+    t.csv_headers = t.headers.clone();
+    let versus = [Algorithm::Ddpg, Algorithm::PerDdpg];
+    for other in versus {
+        t.headers
+            .push(format!("P(AERDPG > {}) [{pct} CI]", other.label()));
+        t.csv_headers
+            .extend(["", "_ci_low", "_ci_high"].map(|x| format!("poi_over_{}{x}", other.name())));
+    }
+    let find = |setting: &Setting, p: f64, a: Algorithm| {
+        cells
+            .iter()
+            .find(|c| c.key.setting == *setting && c.p == p && c.key.algorithm() == a)
+    };
+    for c in cells
+        .iter()
+        .filter(|c| c.key.algorithm() == Algorithm::Aerdpg)
+    {
+        let others: Vec<Option<&CellRuns>> = versus
+            .iter()
+            .map(|a| find(&c.key.setting, c.p, *a))
+            .collect();
+        if others.iter().all(Option::is_none) {
+            continue;
+        }
+        let mut row = vec![c.p.to_string()];
+        row.extend(axes.iter().map(|a| axis_value(&c.key, a)));
+        if has_variants {
+            row.push(c.key.setting.variant.clone().unwrap_or_default());
+        }
+        let mut r = row.clone();
+        for o in others {
+            match o {
+                Some(o) => {
+                    let (x, y) = (c.scores(), o.scores());
+                    let poi = probability_of_improvement(&x, &y);
+                    let (lo, hi) = bootstrap_ci2(
+                        &x,
+                        &y,
+                        probability_of_improvement,
+                        cfg.bootstrap_reps,
+                        cfg.confidence,
+                        &mut rng,
+                    );
+                    row.push(format!(
+                        "{} [{}, {}] ({} vs {} runs)",
+                        pretty(Some(poi), 2),
+                        pretty(Some(lo), 2),
+                        pretty(Some(hi), 2),
+                        x.len(),
+                        y.len()
+                    ));
+                    r.extend([raw(Some(poi)), raw(Some(lo)), raw(Some(hi))]);
+                }
+                None => {
+                    row.push("n/a".into());
+                    r.extend([String::new(), String::new(), String::new()]);
+                }
+            }
+        }
+        t.pretty.push(row);
+        t.raw.push(r);
+    }
+    if !t.pretty.is_empty() {
+        let intro = format!(
+            "# Probability of improvement\n\nP(AERDPG > X): the probability that a run of AERDPG has a higher late-stage score \
+             (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
+             Mann-Whitney U statistic over n m). 0.5: no difference; an interval that excludes 0.5 decides. {pct} percentile \
+             intervals from {} bootstrap resamples, each algorithm's runs resampled on their own.\n\n",
+            cfg.bootstrap_reps
+        );
+        md += "\n";
+        md += &t.write_all(out, "improvement", &intro, "Probability of improvement")?;
+    }
+    figures(out, &cells, cfg, &mut rng)?;
+    Ok(md)
+}
+
+/// Kaplan-Meier curves (share of runs that have reached the threshold by each episode) and
+/// performance profiles (share of runs whose late-stage score exceeds tau), one panel per p.
+fn figures(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<()> {
+    use rand::RngExt;
+    let mut ps: Vec<f64> = cells.iter().map(|c| c.p).collect();
+    ps.sort_by(f64::total_cmp);
+    ps.dedup();
+    let one_setting = cells.iter().all(|c| c.key.setting == cells[0].key.setting);
+    let colour = |i: usize, c: &CellRuns| {
+        if one_setting {
+            color(c.key.algorithm())
+        } else {
+            palette(i)
+        }
+    };
+    let longest = cells
+        .iter()
+        .flat_map(|c| c.times().into_iter().map(|t| t.length))
+        .max()
+        .unwrap_or(1);
+    let (lo_tau, hi_tau) = (-200.0, 0.0);
+    let taus: Vec<f64> = (0..=((hi_tau - lo_tau) as usize))
+        .map(|i| lo_tau + i as f64)
+        .collect();
+    let reps = cfg.bootstrap_reps.min(1000);
+    let (mut km_panels, mut profile_panels) = (Vec::new(), Vec::new());
+    for &p in &ps {
+        let (mut km_bands, mut profile_bands) = (Vec::new(), Vec::new());
+        for (i, c) in cells.iter().filter(|c| c.p == p).enumerate() {
+            let label = format!("{} (n={})", c.key.label(), c.runs.len());
+            let steps = kaplan_meier(&c.times());
+            km_bands.push(Band {
+                label: label.clone(),
+                color: colour(i, c),
+                points: (0..=longest)
+                    .map(|e| {
+                        let v = reached_by(&steps, e);
+                        (v, v, v)
+                    })
+                    .collect(),
+            });
+            let scores = c.scores();
+            let profile = performance_profile(&scores, &taus);
+            let boots: Vec<Vec<f64>> = (0..reps)
+                .map(|_| {
+                    let sample: Vec<f64> = (0..scores.len())
+                        .map(|_| scores[rng.random_range(0..scores.len())])
+                        .collect();
+                    performance_profile(&sample, &taus)
+                })
+                .collect();
+            let tail = (1.0 - cfg.confidence) / 2.0;
+            let points = (0..taus.len())
+                .map(|k| {
+                    let mut at: Vec<f64> = boots.iter().map(|b| b[k]).collect();
+                    at.sort_by(f64::total_cmp);
+                    (
+                        profile[k],
+                        crate::metrics::quantile(&at, tail),
+                        crate::metrics::quantile(&at, 1.0 - tail),
+                    )
+                })
+                .collect();
+            profile_bands.push(Band {
+                label,
+                color: colour(i, c),
+                points,
+            });
+        }
+        km_panels.push(Panel {
+            title: format!("p = {p}"),
+            bands: km_bands,
+        });
+        profile_panels.push(Panel {
+            title: format!("p = {p}"),
+            bands: profile_bands,
+        });
+    }
+    let km_label = format!("runs that reached {} (Kaplan-Meier)", cfg.threshold);
+    save(
+        &out.join("figures"),
+        "episodes_to_threshold",
+        &km_panels,
+        &Axes {
+            x_label: "episode",
+            x_step: 1.0,
+            x_origin: 0.0,
+            y_label: &km_label,
+            reference: Some(0.5),
+            y_limits: (0.0, 1.0),
+        },
+    )?;
+    save(
+        &out.join("figures"),
+        "performance_profile",
+        &profile_panels,
+        &Axes {
+            x_label: "tau (late-stage median R_f)",
+            x_step: 1.0,
+            x_origin: lo_tau,
+            y_label: "share of runs with score > tau",
+            reference: None,
+            y_limits: (0.0, 1.0),
+        },
+    )
+}
