@@ -178,3 +178,70 @@ pub fn axis_value(key: &CellKey, name: &str) -> String {
         .find(|(n, _)| n == name)
         .map_or("-".into(), |(_, v)| v.to_string())
 }
+
+/// The leading columns of a per-cell table: the algorithm (unless left out), p, every grid
+/// axis whose value differs between the cells, and the variant if there are any.
+pub struct CellColumns {
+    algorithm: bool,
+    axes: Vec<String>,
+    variants: bool,
+}
+
+impl CellColumns {
+    /// The columns that tell `keys` apart, with or without the algorithm.
+    pub fn of(keys: &[&CellKey], algorithm: bool) -> Self {
+        let (axes, variants) = varying_axes(keys);
+        Self {
+            algorithm,
+            axes,
+            variants,
+        }
+    }
+
+    fn names(&self, variant: bool) -> Vec<String> {
+        let mut h: Vec<String> = Vec::new();
+        if self.algorithm {
+            h.push("algorithm".into());
+        }
+        h.push("p".into());
+        h.extend(self.axes.iter().cloned());
+        if variant {
+            h.push("variant".into());
+        }
+        h
+    }
+
+    /// Headers of the Markdown and LaTeX table.
+    pub fn headers(&self) -> Vec<String> {
+        self.names(self.variants)
+    }
+
+    /// Headers of the CSV (the variant column always, so that every CSV has the same shape).
+    pub fn csv_headers(&self) -> Vec<String> {
+        self.names(true)
+    }
+
+    fn values(&self, key: &CellKey, p: f64, label: bool, variant: bool) -> Vec<String> {
+        let mut v: Vec<String> = Vec::new();
+        if self.algorithm {
+            let a = key.algorithm();
+            v.push(if label { a.label() } else { a.name() }.to_string());
+        }
+        v.push(p.to_string());
+        v.extend(self.axes.iter().map(|a| axis_value(key, a)));
+        if variant {
+            v.push(key.setting.variant.clone().unwrap_or_default());
+        }
+        v
+    }
+
+    /// The cell's leading values for the Markdown and LaTeX table.
+    pub fn pretty(&self, key: &CellKey, p: f64) -> Vec<String> {
+        self.values(key, p, true, self.variants)
+    }
+
+    /// The cell's leading values for the CSV.
+    pub fn raw(&self, key: &CellKey, p: f64) -> Vec<String> {
+        self.values(key, p, false, true)
+    }
+}

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use super::cells::{axis_value, cells, varying_axes, CellKey, Setting};
+use super::cells::{cells, CellColumns, CellKey, Setting};
 use super::figures::{color, palette, save, Axes, Band, Panel};
 use super::metrics::RunMetrics;
 use super::runs::RunInfo;
@@ -110,17 +110,14 @@ pub fn write(
     let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let (axes, has_variants) = varying_axes(&keys);
+    let columns = CellColumns::of(&keys, true);
 
     // Per cell.
     let mut t = Table {
-        headers: ["algorithm", "p"].map(String::from).to_vec(),
+        headers: columns.headers(),
+        csv_headers: columns.csv_headers(),
         ..Table::default()
     };
-    t.headers.extend(axes.iter().cloned());
-    if has_variants {
-        t.headers.push("variant".into());
-    }
     t.headers.extend([
         "runs".to_string(),
         format!("late-stage score, mean [{pct} CI]"),
@@ -132,11 +129,8 @@ pub fn write(
         "reached".into(),
         "late collapses".into(),
     ]);
-    t.csv_headers = ["algorithm", "p"].map(String::from).to_vec();
-    t.csv_headers.extend(axes.iter().cloned());
     t.csv_headers.extend(
         [
-            "variant",
             "runs",
             "score_mean",
             "score_mean_ci_low",
@@ -166,11 +160,7 @@ pub fn write(
             .count();
         let collapses = c.runs.iter().filter(|(_, m)| m.collapsed(s)).count();
         let n = c.runs.len();
-        let mut row = vec![c.key.algorithm().label().to_string(), c.p.to_string()];
-        row.extend(axes.iter().map(|a| axis_value(&c.key, a)));
-        if has_variants {
-            row.push(c.key.setting.variant.clone().unwrap_or_default());
-        }
+        let mut row = columns.pretty(&c.key, c.p);
         row.extend([
             n.to_string(),
             format!(
@@ -196,9 +186,7 @@ pub fn write(
         ]);
         t.pretty.push(row);
         let opt = |e: Option<usize>| e.map_or(String::new(), |e| e.to_string());
-        let mut r = vec![c.key.algorithm().name().to_string(), c.p.to_string()];
-        r.extend(axes.iter().map(|a| axis_value(&c.key, a)));
-        r.push(c.key.setting.variant.clone().unwrap_or_default());
+        let mut r = columns.raw(&c.key, c.p);
         r.extend([
             n.to_string(),
             raw(Some(mean(&scores))),
@@ -237,15 +225,12 @@ pub fn write(
     let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
 
     // AERDPG against the others, per setting and p.
+    let settings = CellColumns::of(&keys, false);
     let mut t = Table {
-        headers: ["p"].map(String::from).to_vec(),
+        headers: settings.headers(),
+        csv_headers: settings.csv_headers(),
         ..Table::default()
     };
-    t.headers.extend(axes.iter().cloned());
-    if has_variants {
-        t.headers.push("variant".into());
-    }
-    t.csv_headers = t.headers.clone();
     let versus = [Algorithm::Ddpg, Algorithm::PerDdpg];
     for other in versus {
         t.headers
@@ -269,12 +254,8 @@ pub fn write(
         if others.iter().all(Option::is_none) {
             continue;
         }
-        let mut row = vec![c.p.to_string()];
-        row.extend(axes.iter().map(|a| axis_value(&c.key, a)));
-        if has_variants {
-            row.push(c.key.setting.variant.clone().unwrap_or_default());
-        }
-        let mut r = row.clone();
+        let mut row = settings.pretty(&c.key, c.p);
+        let mut r = settings.raw(&c.key, c.p);
         for o in others {
             match o {
                 Some(o) => {

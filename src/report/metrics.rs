@@ -97,13 +97,14 @@ pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> R
 /// reward_variance, late_median, episodes_to_threshold, episodes_to_threshold_raw`.
 pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame> {
     let sorted = episodes.sort(["run", "episode"], SortMultipleOptions::default());
+    let in_late = || {
+        col("episode")
+            .gt_eq(col("late_start"))
+            .and(col("episode").lt(col("late_end")))
+    };
     let late = sorted
         .clone()
-        .filter(
-            col("episode")
-                .gt_eq(col("late_start"))
-                .and(col("episode").lt(col("late_end"))),
-        )
+        .filter(in_late())
         .group_by([col("run")])
         .agg([
             col("return").mean().alias("average_reward"),
@@ -123,11 +124,7 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
         .with_column(polars::lazy::dsl::mean_horizontal(shifted, true)?.alias("trailing"));
     let late_trailing = trailing
         .clone()
-        .filter(
-            col("episode")
-                .gt_eq(col("late_start"))
-                .and(col("episode").lt(col("late_end"))),
-        )
+        .filter(in_late())
         .group_by([col("run")])
         .agg([col("trailing").min().alias("late_trailing_min")]);
     let crossed = first(

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 use crate::rng::RunRng;
-use cells::{axis_value, cells, varying_axes, CellKey};
+use cells::{cells, CellColumns, CellKey};
 use metrics::{per_run, row, MetricSettings, RunMetrics};
 use runs::{discover, scan_episodes, RunInfo};
 use table::{pretty, raw, Table};
@@ -250,16 +250,13 @@ pub fn table2_cells(
 /// Table 2 as a [`Table`].
 pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
     let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let (axes, has_variants) = varying_axes(&keys);
+    let columns = CellColumns::of(&keys, true);
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut t = Table {
-        headers: ["algorithm", "p"].map(String::from).to_vec(),
+        headers: columns.headers(),
+        csv_headers: columns.csv_headers(),
         ..Table::default()
     };
-    t.headers.extend(axes.iter().cloned());
-    if has_variants {
-        t.headers.push("variant".into());
-    }
     t.headers.extend([
         "seeds (done/failed/unfinished)".to_string(),
         format!("average reward, mean [{pct} CI]"),
@@ -275,11 +272,8 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
         "paper".into(),
         format!("episodes to {} (single raw R)", cfg.threshold),
     ]);
-    t.csv_headers = ["algorithm", "p"].map(String::from).to_vec();
-    t.csv_headers.extend(axes.iter().cloned());
     t.csv_headers.extend(
         [
-            "variant",
             "seeds_done",
             "seeds_failed",
             "seeds_unfinished",
@@ -313,11 +307,7 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
         } else {
             ""
         };
-        let mut row = vec![c.algorithm.label().to_string(), format!("{}", c.p)];
-        row.extend(axes.iter().map(|a| axis_value(&c.key, a)));
-        if has_variants {
-            row.push(c.key.setting.variant.clone().unwrap_or_default());
-        }
+        let mut row = columns.pretty(&c.key, c.p);
         row.extend([
             format!("{}/{}/{}{flag}", c.done, c.failed.len(), c.partial),
             c.average_reward.pretty(2),
@@ -348,9 +338,7 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
                 raw(Some(x.iqm)),
             ]
         };
-        let mut r = vec![c.algorithm.name().to_string(), format!("{}", c.p)];
-        r.extend(axes.iter().map(|a| axis_value(&c.key, a)));
-        r.push(c.key.setting.variant.clone().unwrap_or_default());
+        let mut r = columns.raw(&c.key, c.p);
         r.extend([c.done, c.failed.len(), c.partial].map(|v| v.to_string()));
         r.extend(a(&c.average_reward));
         r.push(raw(paper.map(|p| p.0)));
