@@ -15,8 +15,8 @@ build:
 # Tests build in the release profile so that polars compiles once, for the binary and the tests.
 test: pyenv
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --release --locked --all-targets -- -D warnings
-	AUVTRACK_PYTHON=$(abspath $(PY)) $(CARGO) test --release --locked
+	$(CARGO) clippy --release --locked --workspace --all-targets -- -D warnings
+	AUVTRACK_PYTHON=$(abspath $(PY)) $(CARGO) test --release --locked --workspace
 
 bench: build
 	$(BIN) bench env

@@ -59,7 +59,7 @@ pub(super) fn run_config(dir: &std::path::Path) -> Result<crate::config::Config,
 fn controller(name: &str, cfg: &crate::config::Config) -> Result<Box<dyn Policy>, UsageError> {
     if let Some(dir) = name.strip_prefix("run:") {
         let dir = std::path::Path::new(dir);
-        let actor = crate::agent::load_actor(dir, &cfg.agent.actor_hidden)
+        let actor = crate::record::load_actor(dir, &cfg.agent.actor_hidden)
             .map_err(|e| UsageError(format!("--controller {name}: {e} (is the run finished?)")))?;
         return Ok(Box::new(actor));
     }

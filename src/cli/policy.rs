@@ -7,7 +7,8 @@ use clap::Args;
 
 use super::eval::run_config;
 use super::UsageError;
-use crate::agent::{load_actor, load_critic, policy_field, summarise, FieldPoint, FieldSummary};
+use crate::agent::{policy_field, summarise, FieldPoint, FieldSummary};
+use crate::record::{load_actor, load_critic};
 
 /// Arguments of `auvtrack policy`.
 #[derive(Debug, Args)]
@@ -42,7 +43,7 @@ pub fn run(args: PolicyArgs) -> anyhow::Result<ExitCode> {
         .into());
     }
     let cfg = run_config(&args.run)?;
-    let unfinished = |e: crate::agent::WeightsError| {
+    let unfinished = |e: crate::record::WeightsError| {
         UsageError(format!(
             "{}: {e} (is the run finished?)",
             args.run.display()

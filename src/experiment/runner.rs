@@ -14,11 +14,10 @@ use serde_json::json;
 use super::checkpoint::{self, checkpoint_path, CheckpointRef};
 use super::plan::PlannedRun;
 use super::run_dir::{RunDir, RunState};
-use crate::agent::save_weights;
 use crate::config::Config;
 use crate::env::Start;
 use crate::fsutil::write_atomic;
-use crate::record::{write_episodes, write_eval, McapRecorder};
+use crate::record::{save_weights, write_episodes, write_eval, McapRecorder};
 use crate::train::{
     evaluate, train, EpisodeRecord, EvalOptions, Level, Recorder, StepRecord, TrainError,
     TrainingState, TrajectorySource,

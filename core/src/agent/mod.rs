@@ -5,11 +5,9 @@ mod config;
 mod critic;
 mod ddpg;
 mod field;
-mod weights;
 
 pub use actor::{actor_net, Actor};
 pub use config::AgentConfig;
 pub use critic::{Critic, CriticBuffers};
 pub use ddpg::{update_flops, Batch, Ddpg, UpdateOutcome};
 pub use field::{policy_field, rest_state, summarise, FieldPoint, FieldSummary};
-pub use weights::{load_actor, load_critic, save_weights, WeightsError};

@@ -4,7 +4,7 @@ use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
-use super::{actor_net, Actor, AgentConfig, Critic, Ddpg};
+use crate::agent::{actor_net, Actor, AgentConfig, Critic, Ddpg};
 
 /// File name of the actor's parameters in a run directory.
 pub const ACTOR_FILE: &str = "actor.f32";
