@@ -17,6 +17,8 @@ test: pyenv
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --release --locked --workspace --all-targets -- -D warnings
 	AUVTRACK_PYTHON=$(abspath $(PY)) $(CARGO) test --release --locked --workspace
+	$(PY) -m pip install --quiet --disable-pip-version-check ./python
+	$(PY) -m pytest -q python/tests
 
 bench: build
 	$(BIN) bench env
@@ -57,11 +59,11 @@ notebooks: pyenv build
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_alpha.ipynb $(abspath $(ALPHA_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_alpha.ipynb)
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_offset_b.ipynb $(abspath $(OFFSET_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_offset_b.ipynb)
 
-# Python packages of the validation tests and the notebooks (pinned).
+# Python packages of the validation tests, the binding's tests and the notebooks (pinned).
 pyenv: $(VENV)/.installed
-$(VENV)/.installed: analysis/requirements.txt
+$(VENV)/.installed: analysis/requirements.txt python/requirements-test.txt
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -r analysis/requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check -r analysis/requirements.txt -r python/requirements-test.txt
 	touch $@
 
 clean:

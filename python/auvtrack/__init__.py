@@ -1,0 +1,155 @@
+"""The REMUS AUV target-tracking task of auvtrack (Shi et al. 2022) for Python learners.
+
+    import gymnasium as gym
+    import auvtrack
+    env = gym.make("auvtrack/REMUSTracking-v0", p=0.25)
+    env = auvtrack.TrackingEnv(p=0.25, seed=0, **{"env.sigma_obs": 0.0})
+
+The environment is the Rust crate auvtrack-core itself, stepped through a binding: the same
+dynamics, target motion, sensor noise, reward and random streams as `auvtrack train`.
+"""
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from . import _core
+
+__all__ = ["TrackingEnv", "VectorTrackingEnv", "pd_action", "config_keys"]
+
+config_keys = _core.config_keys
+
+
+def pd_action(obs, dt: float = 0.1) -> np.ndarray:
+    """The SPEC PD controller's action (Kp 2, Kd 1.25) for a 7-value observation, which
+    carries the previous sensor reading the derivative needs; `dt` is the environment step."""
+    return _core.pd_action(np.asarray(obs, dtype=np.float64), dt)
+
+
+def _overrides(p: float, overrides: dict[str, Any]) -> str:
+    """Dotted config keys as `auvtrack train --set` takes them, as JSON for the core."""
+    settings = {"env.p": float(p)}
+    for key, value in overrides.items():
+        settings[key] = value
+    return json.dumps(settings)
+
+
+_OBS = gym.spaces.Box(-np.inf, np.inf, shape=(7,), dtype=np.float64)
+_ACT = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+
+
+class TrackingEnv(gym.Env):
+    """A REMUS AUV tracking a randomly manoeuvring target in the vertical plane (SPEC §1).
+
+    Observation: 7 values, [obs_{t-1}, obs_t, sin theta, cos theta, v] (noisy relative
+    position, the target's heading and speed). Action: normalised forces in [-1, 1]^2.
+    Reward: the SPEC reward at `kappa` (default 0.5, the stationary weight). Episodes end by a
+    time limit only: `terminated` is always False, `truncated` True at step 200.
+
+    `p`: the target's manoeuvre probability. `seed`: the first reset's seed (None: fresh
+    entropy). Keyword overrides are config keys as `--set` takes them
+    (`**{"env.sigma_obs": 0}`); an unknown key or bad value raises ValueError naming it.
+    `reset(options={"kappa": k, "start": "train" | "test"})`: the reward weight and the start
+    (the training annulus, or the SPEC evaluation start).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, p: float = 0.0, seed: int | None = None, kappa: float = 0.5,
+                 render_mode: str | None = None, **overrides: Any):
+        self._core = _core.Env(_overrides(p, overrides))
+        self.config = json.loads(self._core.config_json())
+        self.observation_space = _OBS
+        self.action_space = _ACT
+        self.kappa = float(kappa)
+        self.render_mode = render_mode
+        self._first_seed = seed
+        self._started = False
+        self._last_info: dict[str, Any] = {}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        kappa = float(options.pop("kappa", self.kappa))
+        start = options.pop("start", "train")
+        if options:
+            raise ValueError(f"reset options: unknown {sorted(options)}; allowed: kappa, start")
+        if seed is None and not self._started:
+            # The first episode: the constructor's seed, else fresh entropy.
+            seed = self._first_seed
+            if seed is None:
+                seed = int(np.random.SeedSequence().entropy % 2**63)
+        self._started = True
+        obs = self._core.reset(seed, kappa, start)
+        self._last_info = {}
+        return obs, {}
+
+    def step(self, action):
+        obs, reward, truncated, info = self._core.step(np.asarray(action, dtype=np.float64).reshape(2))
+        self._last_info = info
+        return obs, float(reward), False, bool(truncated), info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return _render(self._last_info)
+
+
+def _render(info: dict[str, Any], size: int = 200, extent: float = 2.0) -> np.ndarray:
+    """The AUV (blue) and the target (orange) in a frame centred on the AUV, Y right, Z down."""
+    img = np.full((size, size, 3), 255, dtype=np.uint8)
+    eta = info.get("eta", [0.0, 0.0])
+
+    def dot(y, z, colour, r):
+        cy = int((y / extent + 1) * size / 2)
+        cz = int((z / extent + 1) * size / 2)
+        ys, zs = np.ogrid[:size, :size]
+        img[((ys - cz) ** 2 + (zs - cy) ** 2) <= r * r] = colour
+
+    dot(0.0, 0.0, (51, 128, 255), 6)
+    dot(float(eta[0]), float(eta[1]), (255, 102, 26), 4)
+    return img
+
+
+class VectorTrackingEnv(gym.vector.VectorEnv):
+    """`num_envs` TrackingEnvs stepped together in Rust, one call per step on NumPy arrays,
+    with gymnasium's next-step autoreset (as SyncVectorEnv's default): the step after an
+    episode's last returns the next episode's first observation, reward 0. `reset(seed=s)`
+    seeds environment i with s + i, as SyncVectorEnv does."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, p: float = 0.0, kappa: float = 0.5, **overrides: Any):
+        self._core = _core.VecEnv(int(num_envs), _overrides(p, overrides))
+        self.num_envs = int(num_envs)
+        self.kappa = float(kappa)
+        self.single_observation_space = _OBS
+        self.single_action_space = _ACT
+        self.observation_space = gym.vector.utils.batch_space(_OBS, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(_ACT, self.num_envs)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+        options = dict(options or {})
+        kappa = float(options.pop("kappa", self.kappa))
+        start = options.pop("start", "train")
+        if options:
+            raise ValueError(f"reset options: unknown {sorted(options)}; allowed: kappa, start")
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        return self._core.reset(seeds, kappa, start), {}
+
+    def step(self, actions):
+        obs, rewards, terminated, truncated = self._core.step(
+            np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+        )
+        return obs, rewards, terminated, truncated, {}
+
+
+gym.register(id="auvtrack/REMUSTracking-v0", entry_point="auvtrack:TrackingEnv", max_episode_steps=None)
