@@ -43,6 +43,9 @@ type VecStepResult<'py> = (
     Bound<'py, PyArray1<bool>>,
 );
 
+/// What `rollout` returns: the T + 1 observations and the T rewards.
+type RolloutResult<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// One environment and its random stream (the run's Environment stream of `seed`).
 struct Episode {
     env: TrackingEnv,
@@ -271,7 +274,7 @@ fn rollout<'py>(
     start_from: &str,
     kappa: f64,
     actions: PyReadonlyArray2<f64>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<RolloutResult<'py>> {
     let cfg = config(overrides)?;
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut rng = stream(seed, Stream::Environment);
