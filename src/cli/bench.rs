@@ -28,6 +28,9 @@ enum Target {
     /// Size and cost of a paper-scale run's largest checkpoint, and its share of the run at
     /// `train.checkpoint_every`.
     Checkpoint,
+    /// GFLOP/s of the bf16 GEMM (AMX and its bit-exact portable fallback) against f32 sgemm on
+    /// the learner update's shapes, and the cost of packing an operand.
+    Gemm,
 }
 
 /// Arguments of `auvtrack bench`.
@@ -286,6 +289,78 @@ pub fn checkpoint_cost(cfg: &Config, reps: usize) -> anyhow::Result<(Vec<f64>, u
     Ok((secs, bytes))
 }
 
+/// Seconds per call of `f`: the median over `reps` samples of enough calls to last ~20 ms.
+fn per_call(reps: usize, mut f: impl FnMut()) -> f64 {
+    let t = Instant::now();
+    f();
+    let calls = (0.02 / t.elapsed().as_secs_f64().max(1e-7)).max(1.0) as usize;
+    median_secs(reps, || (0..calls).for_each(|_| f())).0 / calls as f64
+}
+
+/// (M x K x N, AMX, portable, f32 sgemm GFLOP/s) for the update's shapes, and the
+/// microseconds of packing a 256 x 256 operand.
+pub fn gemm_rates(reps: usize) -> (Vec<((usize, usize, usize), f64, f64, f64)>, f64) {
+    use crate::nn::bf16gemm::{amx_available, gemm_bf16_amx, gemm_bf16_portable, PackedA, PackedB};
+    use crate::nn::Real;
+    let amx = amx_available();
+    let data = |n: usize, seed: u64| -> Vec<f32> {
+        let mut rng = stream(seed, Stream::Init);
+        (0..n).map(|_| rng.random_range(-0.5..0.5)).collect()
+    };
+    let shapes = [
+        (64, 256, 256),
+        (256, 64, 256),
+        (256, 256, 64),
+        (64, 512, 256),
+        (512, 64, 256),
+        (256, 64, 512),
+    ];
+    let rows = shapes
+        .into_iter()
+        .map(|(m, k, n)| {
+            let (x, y) = (data(m * k, 1), data(k * n, 2));
+            let (a, b) = (PackedA::pack(m, k, &x, k, 1), PackedB::pack(k, n, &y, n, 1));
+            let mut c = vec![0f32; m * n];
+            let flop = 2.0 * (m * k * n) as f64;
+            let gflops = |secs: f64| flop / secs / 1e9;
+            let amx_rate = if amx {
+                gflops(per_call(reps, || {
+                    gemm_bf16_amx(&a, &b, &mut c, n, 1, false)
+                }))
+            } else {
+                f64::NAN
+            };
+            let portable = gflops(per_call(reps, || {
+                gemm_bf16_portable(&a, &b, &mut c, n, 1, false)
+            }));
+            // SAFETY: row-major m x k, k x n and m x n buffers of exactly these sizes.
+            let sgemm = gflops(per_call(reps, || unsafe {
+                f32::gemm_raw(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    x.as_ptr(),
+                    k as isize,
+                    1,
+                    y.as_ptr(),
+                    n as isize,
+                    1,
+                    0.0,
+                    c.as_mut_ptr(),
+                    n as isize,
+                    1,
+                )
+            }));
+            ((m, k, n), amx_rate, portable, sgemm)
+        })
+        .collect();
+    let src = data(256 * 256, 3);
+    let mut packed = PackedB::pack(256, 256, &src, 256, 1);
+    let pack_us = per_call(reps, || packed.repack(&src, 256, 1)) * 1e6;
+    (rows, pack_us)
+}
+
 /// Runs `auvtrack bench`.
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let cfg = config_with(&args.overrides)?;
@@ -346,6 +421,39 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                     println!("  {:<9} sample+update {us:>7.2} us  ({:.2} % of one {update_us:.0} us learner update)", algo.name(), 100.0 * us / update_us);
                 }
                 println!("  alpha re-derivation {rederive:.0} us (at most once per episode)");
+            }
+        }
+        Target::Gemm => {
+            let (rows, pack_us) = gemm_rates(reps.max(5));
+            if args.json {
+                let shapes: Vec<serde_json::Value> = rows
+                    .iter()
+                    .map(|((m, k, n), a, p, s)| serde_json::json!({ "m": m, "k": k, "n": n, "amx_gflops": a, "portable_gflops": p, "sgemm_gflops": s }))
+                    .collect();
+                println!(
+                    "{}",
+                    serde_json::json!({ "shapes": shapes, "pack_256x256_us": pack_us })
+                );
+            } else {
+                println!(
+                    "bf16 GEMM (f32 accumulation), one core, GFLOP/s, medians; AMX {}:",
+                    if crate::nn::bf16gemm::amx_available() {
+                        "on"
+                    } else {
+                        "off (AUVTRACK_NO_AMX or no AMX here)"
+                    }
+                );
+                println!(
+                    "  {:>12} {:>9} {:>17} {:>12}",
+                    "M x K x N", "AMX", "portable (exact)", "f32 sgemm"
+                );
+                for ((m, k, n), a, p, s) in rows {
+                    println!(
+                        "  {:>12} {a:>9.0} {p:>17.0} {s:>12.0}",
+                        format!("{m}x{k}x{n}")
+                    );
+                }
+                println!("  packing a 256 x 256 operand: {pack_us:.1} us");
             }
         }
         Target::Checkpoint => {

@@ -5,6 +5,7 @@
 //! one contiguous vector, so that Adam and the soft target update run as one fused pass.
 
 mod adam;
+pub mod bf16gemm;
 mod dense;
 mod mlp;
 mod real;
