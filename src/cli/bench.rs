@@ -297,9 +297,11 @@ fn per_call(reps: usize, mut f: impl FnMut()) -> f64 {
     median_secs(reps, || (0..calls).for_each(|_| f())).0 / calls as f64
 }
 
-/// (M x K x N, AMX, portable, f32 sgemm GFLOP/s) for the update's shapes, and the
-/// microseconds of packing a 256 x 256 operand.
-pub fn gemm_rates(reps: usize) -> (Vec<((usize, usize, usize), f64, f64, f64)>, f64) {
+/// One shape's GFLOP/s: (M, K, N), AMX, portable bf16, f32 sgemm.
+pub type GemmRate = ((usize, usize, usize), f64, f64, f64);
+
+/// The rates for the update's shapes, and the microseconds of packing a 256 x 256 operand.
+pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
     use crate::nn::bf16gemm::{amx_available, gemm_bf16_amx, gemm_bf16_portable, PackedA, PackedB};
     use crate::nn::Real;
     let amx = amx_available();
