@@ -86,6 +86,7 @@ impl Default for EvalConfig {
 const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("agent", "twin_critics", || Value::Bool(false)),
     ("train", "relabel_kappa", || Value::Bool(false)),
+    ("agent", "precision", || Value::from("f32")),
 ];
 
 /// The value of a key added later that reproduces what runs did before it existed.
@@ -492,6 +493,7 @@ mod tests {
                 "exponential",
                 "train",
                 "test",
+                "bf16",
             ]
             .into_iter()
             .filter(|o| o != s)

@@ -109,6 +109,7 @@ fn learner(cfg: &Config) -> (Ddpg<f32>, Batch<f32>) {
 /// Updates per second (median of `reps` blocks of `updates`) and FLOPs per update.
 pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, Vec<f64>) {
     let _fp = FlushDenormals::enable();
+    let _precision = cfg.agent.precision.enable();
     let (mut agent, batch) = learner(cfg);
     for _ in 0..500 {
         black_box(agent.update(&batch, None).critic_loss);

@@ -80,6 +80,8 @@ pub(crate) fn config_with(overrides: &[String]) -> Result<Config, UsageError> {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    // Linux grants AMX's tile state per process; ask before any worker thread exists.
+    crate::nn::bf16gemm::amx_available();
     match cli.command {
         Command::Eval(args) => eval::run(args),
         Command::Train(args) => train::run(args),

@@ -121,6 +121,8 @@ pub fn code_version() -> serde_json::Value {
         "git": option_env!("AUVTRACK_GIT").unwrap_or("unknown"),
         "target_features": features,
         "flush_denormals": true,
+        // Where a bf16 run's large products ran (the same numbers either way).
+        "bf16_gemm": if crate::nn::bf16gemm::amx_available() { "amx" } else { "portable" },
     })
 }
 

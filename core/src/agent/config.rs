@@ -35,6 +35,9 @@ pub struct AgentConfig {
     /// Clipped double Q-learning (TD3's twin critics): a second critic, and TD targets from
     /// the smaller target value. Not the paper's learner; off by default.
     pub twin_critics: bool,
+    /// The large matrix products in f32 (the reference) or with bf16 inputs and f32
+    /// accumulation (AMX where the CPU has it, else a bit-exact fallback).
+    pub precision: crate::nn::Precision,
 }
 
 impl AgentConfig {
@@ -114,6 +117,7 @@ impl Default for AgentConfig {
             reward_scale: 0.01,
             output_init_limit: 3e-3,
             twin_critics: false,
+            precision: crate::nn::Precision::F32,
         }
     }
 }

@@ -8,9 +8,11 @@ mod adam;
 pub mod bf16gemm;
 mod dense;
 mod mlp;
+mod precision;
 mod real;
 
 pub use adam::{Adam, AdamConfig};
 pub use dense::{Activation, Dense};
 pub use mlp::{Mlp, MlpBuffers};
+pub use precision::{Precision, PrecisionGuard};
 pub use real::Real;

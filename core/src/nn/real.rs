@@ -58,7 +58,22 @@ impl Real for f32 {
     ) {
         // SAFETY: forwarded from the caller.
         unsafe {
-            matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+            let bf16 = super::precision::try_bf16(
+                m,
+                k,
+                n,
+                alpha,
+                a,
+                (rsa, csa),
+                b,
+                (rsb, csb),
+                beta,
+                c,
+                (rsc, csc),
+            );
+            if !bf16 {
+                matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+            }
         }
     }
 }
