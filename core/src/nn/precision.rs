@@ -29,9 +29,12 @@ const MIN_MN: usize = 16;
 /// where they take a negligible share of the time).
 const MIN_K: usize = 32;
 
+/// Packed operands by product shape (M, K, N), reused: the layers' shapes repeat every update.
+type Scratch = HashMap<(usize, usize, usize), (PackedA, PackedB)>;
+
 thread_local! {
     static MODE: Cell<Precision> = const { Cell::new(Precision::F32) };
-    static SCRATCH: RefCell<HashMap<(usize, usize, usize), (PackedA, PackedB)>> = RefCell::new(HashMap::new());
+    static SCRATCH: RefCell<Scratch> = RefCell::new(HashMap::new());
 }
 
 /// While alive, this thread's large f32 products run at `precision`; dropping it restores the
@@ -129,7 +132,6 @@ pub(crate) unsafe fn try_bf16(
     let sc = unsafe { std::slice::from_raw_parts_mut(c, c_len) };
     SCRATCH.with(|s| {
         let mut cache = s.borrow_mut();
-        // Packed buffers per shape, reused: the layers' shapes repeat every update.
         let (pa, pb) = cache.entry((m, k, n)).or_insert_with(|| {
             (
                 PackedA::pack(m, k, sa, rsa as usize, csa as usize),
