@@ -202,6 +202,34 @@ fn only_variant_selects_by_variant_name_in_plan_and_report() {
 }
 
 #[test]
+fn each_setting_is_compared_with_the_reference_setting() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path());
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&exp)
+        .args(["--set", "report.reference=variant=plain"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Two settings (tau) of the other variant, each against plain at the same tau: but the
+    // reference is a variant, so every noisy cell is compared with the plain cell of its tau.
+    let t = read_csv(&exp.join("over_reference.csv"));
+    assert_eq!(t.height(), 2, "{t}");
+    let poi = t.column("poi_over_reference").unwrap().f64().unwrap();
+    assert!(poi.into_no_null_iter().all(|v| (0.0..=1.0).contains(&v)));
+    // A reference that names nothing is an error, not an empty table.
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&exp)
+        .args(["--set", "report.reference=variant=nonesuch"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("names no setting"));
+}
+
+#[test]
 fn train_summary_and_report_agree_on_every_run() {
     let dir = tempfile::tempdir().unwrap();
     let exp = sweep(dir.path());

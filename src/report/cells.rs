@@ -78,6 +78,26 @@ impl Setting {
         }
     }
 
+    /// Whether this setting is the one `KEY=VALUE` names (`variant=NAME` or a grid axis; a
+    /// number matches numerically).
+    pub fn is(&self, reference: &str) -> bool {
+        let Some((key, value)) = reference.split_once('=') else {
+            return false;
+        };
+        let (key, value) = (key.trim(), value.trim().trim_matches('"'));
+        if key == "variant" {
+            return self.variant.as_deref() == Some(value);
+        }
+        self.axes.iter().any(|(k, v)| {
+            k == key
+                && match (v, value.parse::<f64>()) {
+                    (AxisValue::Number(x), Ok(y)) => *x == y,
+                    (AxisValue::Text(t), _) => t == value,
+                    _ => false,
+                }
+        })
+    }
+
     /// `offset_b=0.000001 [variant]`, or empty for the plain paper cell.
     pub fn label(&self) -> String {
         let mut parts: Vec<String> = self

@@ -299,8 +299,80 @@ pub fn write(
         md += "\n";
         md += &t.write_all(out, "improvement", &intro, "Probability of improvement")?;
     }
+    if !cfg.reference.is_empty() {
+        md += &over_reference(out, &cells, cfg, &mut rng)?;
+    }
     figures(out, &cells, cfg, &mut rng)?;
     Ok(md)
+}
+
+/// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
+/// setting scores higher than a run of the reference setting (`report.reference`).
+fn over_reference(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let columns = CellColumns::of(&keys, true);
+    let mut t = Table {
+        headers: columns.headers(),
+        csv_headers: columns.csv_headers(),
+        ..Table::default()
+    };
+    t.headers
+        .push(format!("P(setting > {}) [{pct} CI]", cfg.reference));
+    t.csv_headers
+        .extend(["poi_over_reference", "ci_low", "ci_high"].map(String::from));
+    for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
+        let Some(base) = cells.iter().find(|b| {
+            b.key.setting.is(&cfg.reference) && b.p == c.p && b.key.algorithm() == c.key.algorithm()
+        }) else {
+            continue;
+        };
+        let (x, y) = (c.scores(), base.scores());
+        let poi = probability_of_improvement(&x, &y);
+        let (lo, hi) = bootstrap_ci2(
+            &x,
+            &y,
+            probability_of_improvement,
+            cfg.bootstrap_reps,
+            cfg.confidence,
+            rng,
+        );
+        let mut row = columns.pretty(&c.key, c.p);
+        row.push(format!(
+            "{} [{}, {}] ({} vs {} runs)",
+            pretty(Some(poi), 2),
+            pretty(Some(lo), 2),
+            pretty(Some(hi), 2),
+            x.len(),
+            y.len()
+        ));
+        t.pretty.push(row);
+        let mut r = columns.raw(&c.key, c.p);
+        r.extend([raw(Some(poi)), raw(Some(lo)), raw(Some(hi))]);
+        t.raw.push(r);
+    }
+    anyhow::ensure!(
+        !t.pretty.is_empty(),
+        "report.reference = {:?} names no setting of these runs (a grid axis KEY=VALUE or variant=NAME)",
+        cfg.reference
+    );
+    let intro = format!(
+        "\n# Probability of improvement over {}\n\nP(setting > reference): the probability that a run of the \
+         setting has a higher late-stage score than a run of the reference setting, same algorithm and p (ties one half); \
+         {pct} percentile intervals from {} bootstrap resamples, each setting's runs resampled on their own.\n\n",
+        cfg.reference, cfg.bootstrap_reps
+    );
+    Ok(t.write_all(
+        out,
+        "over_reference",
+        &intro,
+        "Probability of improvement over the reference",
+    )?)
 }
 
 /// Kaplan-Meier curves (share of runs that have reached the threshold by each episode) and

@@ -47,6 +47,10 @@ pub struct ReportConfig {
     /// A run that reached the threshold and whose trailing mean of R_f then falls below this
     /// in the late stage is a late collapse.
     pub collapse_below: f64,
+    /// The setting every other is compared with (probability of improvement of the late-stage
+    /// score, per algorithm and p): `KEY=VALUE` of a grid axis (`agent.precision=f32`,
+    /// `replay.offset_b=1e-6`) or `variant=NAME`; empty: no such comparison.
+    pub reference: String,
 }
 
 impl Default for ReportConfig {
@@ -60,6 +64,7 @@ impl Default for ReportConfig {
             late_from: 0.5,
             late_to: 1.0,
             collapse_below: -100.0,
+            reference: String::new(),
         }
     }
 }
