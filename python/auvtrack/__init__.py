@@ -92,6 +92,16 @@ class TrackingEnv(gym.Env):
         self._last_info = info
         return obs, float(reward), False, bool(truncated), info
 
+    def episode_return(self, position: float, speed: float, action: float, kappa: float | None = None) -> float:
+        """The return of an episode whose reward terms (info's position_term, speed_term,
+        action_term) summed to these, priced at `kappa` (default kappa_final: R_f)."""
+        k = self.config["env"]["kappa_final"] if kappa is None else kappa
+        return self._core.episode_return(position, speed, action, k)
+
+    def kappa_at(self, episode: int) -> float:
+        """The reward weight of training episode `episode` under the SPEC's kappa ramp."""
+        return self._core.kappa_at(episode)
+
     def render(self):
         if self.render_mode != "rgb_array":
             return None

@@ -145,6 +145,22 @@ impl Env {
     fn config_json(&self) -> String {
         self.cfg.to_value().to_string()
     }
+
+    /// The return of an episode whose reward terms summed to (position, speed, action),
+    /// priced at `kappa` (SPEC §1; R_f is this at kappa_final).
+    fn episode_return(&self, position: f64, speed: f64, action: f64, kappa: f64) -> f64 {
+        let sums = auvtrack_core::env::EpisodeSums {
+            position,
+            speed,
+            action,
+        };
+        self.cfg.env.episode_return(&sums, kappa)
+    }
+
+    /// The reward weight of training episode `episode` (the SPEC's kappa ramp).
+    fn kappa_at(&self, episode: usize) -> f64 {
+        self.cfg.env.kappa(episode)
+    }
 }
 
 /// `num_envs` environments stepped together in one call, with gymnasium's next-step

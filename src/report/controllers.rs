@@ -22,6 +22,10 @@ use crate::train::{evaluate, ControllerReport, EvalEpisode, EvalOptions};
 
 /// Reads a run's evaluation episodes at target-motion probability `p`.
 pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> {
+    if !run.dir.join("eval.parquet").exists() {
+        // A run recorded without controller tests (a peer's learner): no Table 3/4 row.
+        return Ok(Vec::new());
+    }
     let path = PlRefPath::try_from_path(&run.dir.join("eval.parquet"))?;
     let df = LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
         .filter(col("p").eq(lit(p)))
