@@ -185,6 +185,7 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
         ("agent", "twin_critics"),
         ("train", "relabel_kappa"),
         ("train", "checkpoint_every"),
+        ("agent", "precision"),
     ] {
         before[table].as_object_mut().unwrap().remove(key);
     }
@@ -197,6 +198,9 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let mut relabel = cfg.clone();
     relabel.train.relabel_kappa = true;
     assert_ne!(run_id(&relabel), run_id(cfg));
+    let mut bf16 = cfg.clone();
+    bf16.agent.precision = auvtrack::nn::Precision::Bf16;
+    assert_ne!(run_id(&bf16), run_id(cfg));
     // How often a run checkpoints changes how it is kept, not what it computes.
     let mut checkpoints = cfg.clone();
     checkpoints.train.checkpoint_every = 7;
