@@ -33,7 +33,12 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
     let mut runs = Vec::new();
     for entry in entries {
         let path = entry?.path();
-        if !path.is_dir() || !path.join("config.json").exists() {
+        // Hidden directories are scratch (`auvtrack verify` re-runs into `.<id>.verify`).
+        let hidden = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with('.'));
+        if hidden || !path.is_dir() || !path.join("config.json").exists() {
             continue;
         }
         let id = path
