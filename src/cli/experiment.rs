@@ -328,6 +328,7 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
         "id", "algorithm", "p", "seed", "state", "variant"
     );
     let mut updates_left = 0u64;
+    let mut by_learner: Vec<(crate::agent::AgentConfig, u64)> = Vec::new();
     let mut counts = std::collections::BTreeMap::new();
     for r in &runs {
         let state = RunDir::new(&dir, &r.id).state();
@@ -345,7 +346,13 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
             })
             .or_insert(0) += 1;
         if !matches!(state, RunState::Done | RunState::Failed(_)) {
-            updates_left += updates_between(&r.config, from, r.config.train.episodes);
+            let left = updates_between(&r.config, from, r.config.train.episodes);
+            updates_left += left;
+            // Learners of another shape or precision run at another speed: bench each once.
+            match by_learner.iter_mut().find(|(a, _)| *a == r.config.agent) {
+                Some((_, n)) => *n += left,
+                None => by_learner.push((r.config.agent.clone(), left)),
+            }
         }
         let cell: Vec<String> = r
             .cell
@@ -369,12 +376,26 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
     }
     let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{v} {k}")).collect();
     println!("states: {}", summary.join(", "));
-    let cfg = runs.first().map(|r| r.config.clone()).unwrap_or_default();
-    let (rate, flops, _) = super::bench::updates_per_sec(&cfg, 3, 300);
-    let secs = IN_RUN_OVERHEAD * updates_left as f64 / rate / args.jobs.max(1) as f64;
+    let mut secs = 0.0;
+    let mut rates = Vec::new();
+    for (agent, left) in &by_learner {
+        let cfg = crate::config::Config {
+            agent: agent.clone(),
+            ..Default::default()
+        };
+        let (rate, flops, _) = super::bench::updates_per_sec(&cfg, 3, 300);
+        secs += IN_RUN_OVERHEAD * *left as f64 / rate / args.jobs.max(1) as f64;
+        rates.push(format!(
+            "{rate:.0} updates/s at {:.1} MFLOP/update, {:?}",
+            flops / 1e6,
+            agent.precision
+        ));
+    }
     println!(
-        "estimate: {} for the {updates_left} learner updates left with {} worker(s) (bench update here: {rate:.0} updates/s at {:.1} MFLOP/update)",
-        fmt_duration(secs), args.jobs, flops / 1e6
+        "estimate: {} for the {updates_left} learner updates left with {} worker(s) (bench update here: {})",
+        fmt_duration(secs),
+        args.jobs,
+        if rates.is_empty() { "nothing left".to_string() } else { rates.join("; ") }
     );
     Ok(ExitCode::SUCCESS)
 }
