@@ -211,7 +211,11 @@ fn each_setting_is_compared_with_the_reference_setting() {
         .args(["--set", "report.reference=variant=plain"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // Two settings (tau) of the other variant, each against plain at the same tau: but the
     // reference is a variant, so every noisy cell is compared with the plain cell of its tau.
     let t = read_csv(&exp.join("over_reference.csv"));

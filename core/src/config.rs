@@ -201,8 +201,8 @@ impl Config {
     }
 
     /// The config as a run records it (`config.json`, the MCAP metadata) and as its id
-    /// hashes it: every key but those added later that are at their old default. Reading it
-    /// back gives the same config.
+    /// hashes it: every key but those added later that are at their old default and the
+    /// bookkeeping keys. Reading it back gives a config that computes the same run.
     pub fn recorded(&self) -> Value {
         let mut tree = self.to_value();
         for &(table, key, default) in KEYS_ADDED_LATER {
@@ -537,6 +537,22 @@ mod tests {
             c.set(&k, old).unwrap();
             assert_eq!(c, Config::default(), "{k}: setting it back");
         }
+    }
+
+    #[test]
+    fn every_key_added_later_is_left_out_at_todays_default() {
+        // A recorded config without such a key reads back with today's default, so that must
+        // be the value that reproduces what runs did before the key existed.
+        let tree = Config::default().to_value();
+        for &(table, key, old) in KEYS_ADDED_LATER {
+            assert_eq!(tree[table][key], old(), "{table}.{key}");
+            assert!(
+                Config::default().recorded()[table].get(key).is_none(),
+                "{table}.{key}"
+            );
+        }
+        let back: Config = serde_json::from_value(Config::default().recorded()).unwrap();
+        assert_eq!(back, Config::default());
     }
 
     #[test]

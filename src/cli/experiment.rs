@@ -440,7 +440,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         updates_per_sec * args.jobs as f64
     };
     let done = s.skipped + s.ran;
-    let pending = runs.len() - done - s.failed.len() - s.failed_before - s.checkpointed;
+    let (checkpointed, pending) = s.left;
     let failed_now = if s.failed.is_empty() {
         String::new()
     } else {
@@ -456,7 +456,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         s.ran,
         s.failed.len() + s.failed_before,
         s.failed.len(),
-        s.checkpointed,
+        checkpointed,
         s.updates_left,
         fmt_duration(s.updates_left as f64 / rate),
         args.jobs,

@@ -24,6 +24,9 @@ const HEADER: usize = 8 + 8 + 32;
 pub struct Checkpoint {
     /// The run it belongs to.
     pub run_id: String,
+    /// The code and CPU that wrote it (`runner::code_version`): only they continue it, so
+    /// that a resumed run is what one uninterrupted run of one code on one CPU gives.
+    pub maker: String,
     /// Where training stands.
     pub training: TrainingState,
     /// The episode records so far (`episodes.parquet` is written from them at the end).
@@ -37,6 +40,8 @@ pub struct Checkpoint {
 pub struct CheckpointRef<'a> {
     /// The run it belongs to.
     pub run_id: &'a str,
+    /// The code and CPU writing it.
+    pub maker: &'a str,
     /// Where training stands.
     pub training: &'a TrainingState,
     /// The episode records so far.
@@ -83,8 +88,9 @@ pub enum CheckpointError {
     Invalid(PathBuf, String),
 }
 
-/// Reads the checkpoint of run `run_id` at `path`: None if there is none.
-pub fn read(path: &Path, run_id: &str) -> Result<Option<Checkpoint>, CheckpointError> {
+/// Reads the checkpoint of run `run_id` at `path`, if it was written by `maker`: None if there
+/// is none.
+pub fn read(path: &Path, run_id: &str, maker: &str) -> Result<Option<Checkpoint>, CheckpointError> {
     let bytes = match fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
@@ -106,6 +112,12 @@ pub fn read(path: &Path, run_id: &str) -> Result<Option<Checkpoint>, CheckpointE
         return Err(invalid(&format!(
             "it belongs to run {}, not {run_id}",
             checkpoint.run_id
+        )));
+    }
+    if checkpoint.maker != maker {
+        return Err(invalid(&format!(
+            "it was written by other code or on another CPU ({}; this is {maker})",
+            checkpoint.maker
         )));
     }
     Ok(Some(checkpoint))
@@ -137,4 +149,57 @@ pub fn remove_partial_writes(path: &Path) -> io::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn a_checkpoint_is_used_only_by_its_run_its_code_and_whole() {
+        let mut cfg = Config::default();
+        cfg.apply_overrides(&["replay.capacity=64".into(), "agent.batch_size=8".into()])
+            .unwrap();
+        let state = TrainingState::new(&cfg);
+        let dir = tempfile::tempdir().unwrap();
+        let path = checkpoint_path(dir.path(), "run1");
+        let mcap = McapPosition::default();
+        let c = CheckpointRef {
+            run_id: "run1",
+            maker: "code A",
+            training: &state,
+            episodes: &[],
+            mcap: &mcap,
+        };
+        write(&path, &c).unwrap();
+        assert_eq!(next_episode(&path), Some(0));
+        assert!(read(&path, "run1", "code A").unwrap().is_some());
+        let invalid = |r: Result<Option<Checkpoint>, CheckpointError>| {
+            matches!(r, Err(CheckpointError::Invalid(..)))
+        };
+        assert!(
+            invalid(read(&path, "run1", "code B")),
+            "another code's checkpoint"
+        );
+        assert!(
+            invalid(read(&path, "run2", "code A")),
+            "another run's checkpoint"
+        );
+        let mut bytes = fs::read(&path).unwrap();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        fs::write(&path, &bytes).unwrap();
+        assert!(
+            invalid(read(&path, "run1", "code A")),
+            "a corrupted checkpoint"
+        );
+        fs::write(&path, &bytes[..100]).unwrap();
+        assert!(
+            invalid(read(&path, "run1", "code A")),
+            "a truncated checkpoint"
+        );
+        remove(&path).unwrap();
+        assert!(read(&path, "run1", "code A").unwrap().is_none());
+    }
 }

@@ -11,7 +11,7 @@ use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
 
-use super::checkpoint::{self, checkpoint_path, CheckpointRef};
+use super::checkpoint::{self, checkpoint_path, CheckpointError, CheckpointRef};
 use super::plan::PlannedRun;
 use super::run_dir::{RunDir, RunState};
 use crate::config::Config;
@@ -68,10 +68,12 @@ pub struct Summary {
     pub failed: Vec<String>,
     /// Runs that had failed before and were not retried.
     pub failed_before: usize,
-    /// Runs stopped (deadline or signal) with a checkpoint, to be continued.
+    /// Runs stopped (deadline or signal) with a checkpoint in this call.
     pub checkpointed: usize,
     /// Runs not started because of the deadline or a signal.
     pub not_started: usize,
+    /// At the end: runs with a checkpoint to continue from, and runs not started at all.
+    pub left: (usize, usize),
     /// Runs another process was running (or finished meanwhile).
     pub elsewhere: usize,
     /// Learner updates still to do in the runs not done (checkpoints counted).
@@ -103,8 +105,20 @@ fn next_checkpoint(cfg: &Config, from: usize) -> usize {
 /// acting, recording), measured: well under 1 % of an episode with 200 updates.
 const EPISODE_OVERHEAD_SECS: f64 = 0.004;
 
-/// The code that produced a run: crate version, git commit and the build's CPU features.
+/// The code that produced a run: crate version, git commit, the build's target features and
+/// the CPU features that pick kernels at run time (matrixmultiply's GEMM, the bf16 GEMM).
 pub fn code_version() -> serde_json::Value {
+    #[cfg(target_arch = "x86_64")]
+    let cpu: Vec<&str> = [
+        ("avx2", std::arch::is_x86_feature_detected!("avx2")),
+        ("fma", std::arch::is_x86_feature_detected!("fma")),
+        ("avx512f", std::arch::is_x86_feature_detected!("avx512f")),
+    ]
+    .into_iter()
+    .filter_map(|(n, on)| on.then_some(n))
+    .collect();
+    #[cfg(not(target_arch = "x86_64"))]
+    let cpu: Vec<&str> = Vec::new();
     let features: Vec<&str> = [
         ("avx2", cfg!(target_feature = "avx2")),
         ("fma", cfg!(target_feature = "fma")),
@@ -120,6 +134,7 @@ pub fn code_version() -> serde_json::Value {
         "crate": env!("CARGO_PKG_VERSION"),
         "git": option_env!("AUVTRACK_GIT").unwrap_or("unknown"),
         "target_features": features,
+        "cpu_features": cpu,
         "flush_denormals": true,
         // Where a bf16 run's large products ran (the same numbers either way).
         "bf16_gemm": if crate::nn::bf16gemm::amx_available() { "amx" } else { "portable" },
@@ -155,8 +170,10 @@ impl Recorder for RunRecorder<'_> {
             .mcap
             .position()
             .context("a checkpoint after the MCAP file was opened")?;
+        let maker = code_version().to_string();
         let c = CheckpointRef {
             run_id: self.run_id,
+            maker: &maker,
             training: state,
             episodes: &self.episodes,
             mcap: &mcap,
@@ -187,13 +204,15 @@ fn execute(
 ) -> anyhow::Result<Outcome> {
     let cfg: &Config = &run.config;
     checkpoint::remove_partial_writes(checkpoint_file)?;
-    let resumed = match checkpoint::read(checkpoint_file, &run.id) {
+    let resumed = match checkpoint::read(checkpoint_file, &run.id, &code_version().to_string()) {
         Ok(c) => c,
-        Err(e) => {
+        Err(e @ CheckpointError::Invalid(..)) => {
             eprintln!("run {}: checkpoint not used, starting over: {e}", run.id);
             checkpoint::remove(checkpoint_file)?;
             None
         }
+        // A checkpoint that cannot be read now (permissions, I/O) may be fine later: keep it.
+        Err(e) => return Err(e.into()),
     };
     dir.reset()
         .with_context(|| format!("cannot prepare {}", dir.path.display()))?;
@@ -243,7 +262,6 @@ fn execute(
             rec.mcap.open(&dir.file("episodes.mcap"))?;
             rec.mcap.finish()?;
             write_episodes(&dir.file("episodes.parquet"), &rec.episodes)?;
-            checkpoint::remove(checkpoint_file)?;
             return Ok(Outcome::Failed(reason));
         }
         Err(TrainError::Record(e)) => return Err(e),
@@ -374,7 +392,15 @@ pub fn run_all(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
         .build()?;
+    /// Tells the deadline's watchdog that the workers are done, even if one panics.
+    struct Finished<'a>(&'a AtomicBool);
+    impl Drop for Finished<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, Ordering::Relaxed);
+        }
+    }
     std::thread::scope(|scope| {
+        let _finished = Finished(&finished);
         if let Some(deadline) = opts.deadline {
             // The deadline raises the same flag as a signal.
             let finished = &finished;
@@ -398,9 +424,9 @@ pub fn run_all(
                 let from = resume_episode(exp_dir, &run.id);
                 let fits_before_deadline = opts.deadline.is_none_or(|deadline| {
                     let to = next_checkpoint(cfg, from);
-                    let secs = updates_between(cfg, from, to) as f64 / throughput.rate()
+                    let secs = updates_between(cfg, from, to) as f64 / throughput.rate().max(1e-3)
                         + (to - from) as f64 * EPISODE_OVERHEAD_SECS;
-                    Instant::now() + Duration::from_secs_f64(secs) <= deadline
+                    Instant::now() + Duration::from_secs_f64(secs.min(1e9)) <= deadline
                 });
                 if stop.load(Ordering::Relaxed) || !fits_before_deadline {
                     not_started.fetch_add(1, Ordering::Relaxed);
@@ -469,7 +495,16 @@ pub fn run_all(
                 }));
                 let outcome = match result {
                     Ok(Ok(o)) => o,
-                    Ok(Err(e)) => Outcome::Failed(format!("{e:#}")),
+                    // I/O and the like: not a result of the run's config, so no FAILED
+                    // marker; the run stays unfinished (its checkpoint kept) for the next call.
+                    Ok(Err(e)) => {
+                        failed.lock().expect("lock").push(run.label());
+                        multi.suspend(|| {
+                            eprintln!("run {} ({}) stopped by an error: {e:#}", run.id, run.label())
+                        });
+                        bar.finish_and_clear();
+                        return;
+                    }
                     Err(panic) => {
                         let what = panic
                             .downcast_ref::<String>()
@@ -491,7 +526,11 @@ pub fn run_all(
                     Outcome::Failed(reason) => {
                         failed.lock().expect("lock").push(run.label());
                         let _ = std::fs::create_dir_all(&dir.path);
-                        let _ = dir.mark_failed(&reason);
+                        // The marker first, then the checkpoint goes: a kill between the two
+                        // leaves a failed run, not one to redo from scratch.
+                        if dir.mark_failed(&reason).is_ok() {
+                            let _ = checkpoint::remove(&checkpoint_file);
+                        }
                         multi.suspend(|| {
                             eprintln!("run {} ({}) failed: {reason}", run.id, run.label())
                         });
@@ -505,7 +544,6 @@ pub fn run_all(
                 bar.finish_and_clear();
             }))
         });
-        finished.store(true, Ordering::Relaxed);
     });
     overall.finish_and_clear();
     summary.ran = done_runs.into_inner();
@@ -514,6 +552,13 @@ pub fn run_all(
     summary.not_started = not_started.into_inner();
     summary.elsewhere = elsewhere.into_inner();
     summary.updates_done = throughput.updates.into_inner();
+    for r in runs {
+        match RunDir::new(exp_dir, &r.id).state() {
+            RunState::Done | RunState::Failed(_) => {}
+            _ if resume_episode(exp_dir, &r.id) > 0 => summary.left.0 += 1,
+            _ => summary.left.1 += 1,
+        }
+    }
     summary.updates_left = runs
         .iter()
         .filter(|r| match RunDir::new(exp_dir, &r.id).state() {
@@ -578,6 +623,8 @@ pub fn read_recorded(dir: &Path) -> anyhow::Result<RecordedRun> {
 /// Runs `recorded` from scratch into `dir`, exactly as a sweep would (no checkpoint kept).
 pub fn run_into(recorded: &RecordedRun, dir: &RunDir) -> anyhow::Result<()> {
     let checkpoint_file = dir.path.with_extension("checkpoint");
+    // From scratch: never from what an earlier, interrupted call left.
+    checkpoint::remove(&checkpoint_file)?;
     let never = AtomicBool::new(false);
     let quiet = |_: &EpisodeRecord| {};
     match execute(

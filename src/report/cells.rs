@@ -98,6 +98,20 @@ impl Setting {
         })
     }
 
+    /// Whether the two settings agree on everything but the key `reference` names (`variant`
+    /// or a grid axis): a comparison with the reference changes that alone.
+    pub fn same_apart_from(&self, other: &Setting, reference: &str) -> bool {
+        let key = reference.split_once('=').map_or("", |(k, _)| k.trim());
+        let rest = |s: &Setting| {
+            s.axes
+                .iter()
+                .filter(|(k, _)| k != key)
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        (key == "variant" || self.variant == other.variant) && rest(self) == rest(other)
+    }
+
     /// `offset_b=0.000001 [variant]`, or empty for the plain paper cell.
     pub fn label(&self) -> String {
         let mut parts: Vec<String> = self

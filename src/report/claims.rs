@@ -27,19 +27,50 @@ struct CellRuns<'a> {
     runs: Vec<(&'a RunInfo, RunMetrics)>,
 }
 
+fn failed(r: &RunInfo) -> bool {
+    matches!(r.state, RunState::Failed(_))
+}
+
 impl CellRuns<'_> {
+    /// The late-stage score of every run; a failed (diverged) run scores worst of all.
     fn scores(&self) -> Vec<f64> {
-        self.runs.iter().map(|(_, m)| m.late_median).collect()
+        self.runs
+            .iter()
+            .map(|(r, m)| {
+                if failed(r) {
+                    f64::NEG_INFINITY
+                } else {
+                    m.late_median
+                }
+            })
+            .collect()
     }
 
+    /// The scores of the finished runs, for the mean and IQM.
+    fn finished_scores(&self) -> Vec<f64> {
+        self.scores()
+            .into_iter()
+            .filter(|s| s.is_finite())
+            .collect()
+    }
+
+    /// Time to the threshold, a failed run censored where it stopped.
     fn times(&self) -> Vec<Time> {
         self.runs
             .iter()
-            .map(|(r, m)| Time {
+            .map(|(_, m)| Time {
                 event: m.episodes_to_threshold,
-                length: r.config.as_ref().map_or(0, |c| c.train.episodes),
+                length: m.episodes,
             })
             .collect()
+    }
+
+    /// Late collapses: a run that had learned and then fell, or diverged.
+    fn collapses(&self, s: super::metrics::MetricSettings) -> usize {
+        self.runs
+            .iter()
+            .filter(|(r, m)| m.collapsed(s) || (failed(r) && m.episodes_to_threshold.is_some()))
+            .count()
     }
 }
 
@@ -49,7 +80,7 @@ fn finished<'a>(runs: &'a [RunInfo], metrics: &[(String, RunMetrics)]) -> Vec<Ce
         .filter_map(|(key, members)| {
             let done: Vec<(&RunInfo, RunMetrics)> = members
                 .into_iter()
-                .filter(|r| r.state == RunState::Done)
+                .filter(|r| r.state == RunState::Done || failed(r))
                 .filter_map(|r| {
                     let m = metrics.iter().find(|(id, _)| *id == r.id)?.1;
                     Some((r, m))
@@ -147,7 +178,7 @@ pub fn write(
         .map(String::from),
     );
     for c in &cells {
-        let scores = c.scores();
+        let scores = c.finished_scores();
         let (mlo, mhi) = bootstrap_ci(&scores, mean, cfg.bootstrap_reps, cfg.confidence, &mut rng);
         let (ilo, ihi) = bootstrap_ci(&scores, iqm, cfg.bootstrap_reps, cfg.confidence, &mut rng);
         let times = c.times();
@@ -158,7 +189,7 @@ pub fn write(
             .iter()
             .filter(|(_, m)| m.episodes_to_threshold.is_some())
             .count();
-        let collapses = c.runs.iter().filter(|(_, m)| m.collapsed(s)).count();
+        let collapses = c.collapses(s);
         let n = c.runs.len();
         let mut row = columns.pretty(&c.key, c.p);
         row.extend([
@@ -211,9 +242,11 @@ pub fn write(
         "# Statistics of the runs\n\nLate-stage score: the median R_f of each run over the late stage ({}). Across runs: mean and \
          IQM with {pct} percentile intervals from {} bootstrap resamples of the cell's runs (rliable's stratified bootstrap, one \
          stratum per cell). Episodes to {}: Kaplan-Meier over the cell's runs, the first episode whose trailing {}-episode mean of \
-         R_f reaches it, with runs that never reach it censored at their length; the median is the first episode by which half the \
+         R_f reaches it, with runs that never reach it censored at their length (a diverged run where it stopped); the median is the first episode by which half the \
          runs are estimated to have reached it (\"not reached\": half never did), its interval from {} resamples. A late collapse: \
-         a run that reached {} and whose trailing mean then fell below {} in the late stage.\n\n",
+         a run that reached {} and whose trailing mean then fell below {} in the late stage, or that diverged after reaching it. \
+         Runs: finished and failed; the mean and IQM are over the finished ones, and a failed run scores worst in the probabilities \
+         of improvement and the performance profile.\n\n",
         cfg.late_stage_text(&lengths),
         cfg.bootstrap_reps,
         cfg.threshold,
@@ -328,7 +361,12 @@ fn over_reference(
         .extend(["poi_over_reference", "ci_low", "ci_high"].map(String::from));
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
         let Some(base) = cells.iter().find(|b| {
-            b.key.setting.is(&cfg.reference) && b.p == c.p && b.key.algorithm() == c.key.algorithm()
+            b.key.setting.is(&cfg.reference)
+                && b.key
+                    .setting
+                    .same_apart_from(&c.key.setting, &cfg.reference)
+                && b.p == c.p
+                && b.key.algorithm() == c.key.algorithm()
         }) else {
             continue;
         };

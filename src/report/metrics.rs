@@ -12,10 +12,13 @@ pub struct RunMetrics {
     pub reward_variance: f64,
     /// Median R_f over the late window: the late-stage score.
     pub late_median: f64,
-    /// Lowest trailing-window mean of R_f over the late window.
+    /// Lowest trailing-window mean of R_f over the late window, from the episode the run first
+    /// reached the threshold on (NaN if it never did, or the late window ends before).
     pub late_trailing_min: f64,
     /// First 1-based episode whose trailing mean of R_f reaches the threshold.
     pub episodes_to_threshold: Option<usize>,
+    /// Episodes recorded (fewer than configured for a run that diverged).
+    pub episodes: usize,
     /// First 1-based episode whose raw return reaches the threshold.
     pub episodes_to_threshold_raw: Option<usize>,
 }
@@ -76,14 +79,18 @@ pub fn reference(returns: &[f64], returns_final: &[f64], s: MetricSettings) -> R
         let w = &returns_final[(e + 1).saturating_sub(s.window)..=e];
         w.iter().sum::<f64>() / w.len() as f64
     };
+    let crossed = (0..returns_final.len())
+        .find(|&e| trailing(e) >= s.threshold)
+        .map(|e| e + 1);
     RunMetrics {
         average_reward: crate::metrics::mean(late.iter().copied()),
         reward_variance: crate::metrics::population_variance(late),
         late_median: crate::metrics::quantile(&late_final, 0.5),
-        late_trailing_min: (a..b).map(trailing).fold(f64::INFINITY, f64::min),
-        episodes_to_threshold: (0..returns_final.len())
-            .find(|&e| trailing(e) >= s.threshold)
-            .map(|e| e + 1),
+        late_trailing_min: crossed
+            .map(|c| (a.max(c - 1)..b).map(trailing).fold(f64::NAN, f64::min))
+            .unwrap_or(f64::NAN),
+        episodes_to_threshold: crossed,
+        episodes: returns.len(),
         episodes_to_threshold_raw: returns
             .iter()
             .position(|&r| r >= s.threshold)
@@ -122,23 +129,35 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
     let trailing = sorted
         .clone()
         .with_column(polars::lazy::dsl::mean_horizontal(shifted, true)?.alias("trailing"));
-    let late_trailing = trailing
-        .clone()
-        .filter(in_late())
-        .group_by([col("run")])
-        .agg([col("trailing").min().alias("late_trailing_min")]);
     let crossed = first(
-        trailing,
+        trailing.clone(),
         col("trailing").gt_eq(lit(s.threshold)),
         "episodes_to_threshold",
     );
+    // After the run first reached the threshold (1-based episode c: from index c - 1 on).
+    let late_trailing = trailing
+        .join(
+            crossed.clone(),
+            [col("run")],
+            [col("run")],
+            JoinArgs::new(JoinType::Inner),
+        )
+        .filter(in_late().and((col("episode") + lit(1u64)).gt_eq(col("episodes_to_threshold"))))
+        .group_by([col("run")])
+        .agg([col("trailing").min().alias("late_trailing_min")]);
+    let lengths = sorted
+        .clone()
+        .group_by([col("run")])
+        .agg([col("episode").count().alias("episodes")]);
     let crossed_raw = first(
         sorted,
         col("return").gt_eq(lit(s.threshold)),
         "episodes_to_threshold_raw",
     );
     let left = || JoinArgs::new(JoinType::Left);
-    late.join(late_trailing, [col("run")], [col("run")], left())
+    lengths
+        .join(late, [col("run")], [col("run")], left())
+        .join(late_trailing, [col("run")], [col("run")], left())
         .join(crossed, [col("run")], [col("run")], left())
         .join(crossed_raw, [col("run")], [col("run")], left())
         .sort(["run"], SortMultipleOptions::default())
@@ -185,6 +204,7 @@ pub fn row(df: &DataFrame, i: usize) -> PolarsResult<(String, RunMetrics)> {
             late_median: f("late_median")?.unwrap_or(f64::NAN),
             late_trailing_min: f("late_trailing_min")?.unwrap_or(f64::NAN),
             episodes_to_threshold: f("episodes_to_threshold")?.map(|v| v as usize),
+            episodes: f("episodes")?.map_or(0, |v| v as usize),
             episodes_to_threshold_raw: f("episodes_to_threshold_raw")?.map(|v| v as usize),
         },
     ))
@@ -223,8 +243,11 @@ mod tests {
             let want = reference(r, rf, s);
             assert!((got.late_median - want.late_median).abs() < 1e-9, "{name}");
             assert!(
-                (got.late_trailing_min - want.late_trailing_min).abs() < 1e-9,
-                "{name}"
+                (got.late_trailing_min - want.late_trailing_min).abs() < 1e-9
+                    || (got.late_trailing_min.is_nan() && want.late_trailing_min.is_nan()),
+                "{name}: {} vs {}",
+                got.late_trailing_min,
+                want.late_trailing_min
             );
             assert!(
                 (got.average_reward - want.average_reward).abs() < 1e-9,
@@ -238,6 +261,7 @@ mod tests {
                 got.episodes_to_threshold, want.episodes_to_threshold,
                 "{name}"
             );
+            assert_eq!(got.episodes, want.episodes, "{name}");
             assert_eq!(
                 got.episodes_to_threshold_raw, want.episodes_to_threshold_raw,
                 "{name}"
@@ -281,6 +305,30 @@ mod tests {
             (never.episodes_to_threshold, never.episodes_to_threshold_raw),
             (None, None)
         );
+    }
+
+    #[test]
+    fn a_late_collapse_comes_after_the_run_reached_the_threshold() {
+        let s = MetricSettings {
+            window: 1,
+            ..Default::default()
+        };
+        // Slow at the start of the late window (-130), reaches -40 later: no collapse.
+        let mut slow = vec![-200.0; 10];
+        slow.extend([
+            -130.0, -90.0, -35.0, -30.0, -30.0, -30.0, -30.0, -30.0, -30.0, -30.0,
+        ]);
+        let m = reference(&slow, &slow, s);
+        assert_eq!(m.episodes_to_threshold, Some(13));
+        assert!(!m.collapsed(s), "{m:?}");
+        // Learned early, then fell to -150 in the late window: a collapse.
+        let mut fell = vec![-30.0; 15];
+        fell.extend([-150.0, -30.0, -30.0, -30.0, -30.0]);
+        let m = reference(&fell, &fell, s);
+        assert!(m.collapsed(s), "{m:?}");
+        // Never learned: no collapse either.
+        let never = vec![-300.0; 20];
+        assert!(!reference(&never, &never, s).collapsed(s));
     }
 
     #[test]

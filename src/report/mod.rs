@@ -189,12 +189,20 @@ pub struct Cell {
     pub episodes_raw: Aggregate,
 }
 
-/// Per-run metrics of every finished run, by id.
+/// Per-run metrics of every finished run and of every failed one that recorded its episodes
+/// (a diverged run: its curve up to the divergence), by id.
 pub fn run_metrics(
     runs: &[RunInfo],
     s: MetricSettings,
 ) -> anyhow::Result<Vec<(String, RunMetrics)>> {
-    let done: Vec<&RunInfo> = runs.iter().filter(|r| r.state == RunState::Done).collect();
+    let done: Vec<&RunInfo> = runs
+        .iter()
+        .filter(|r| match r.state {
+            RunState::Done => true,
+            RunState::Failed(_) => r.dir.join("episodes.parquet").exists(),
+            _ => false,
+        })
+        .collect();
     if done.is_empty() {
         return Ok(Vec::new());
     }
@@ -211,8 +219,10 @@ pub fn table2_cells(
     let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let mut out = Vec::new();
     for (key, members) in cells(runs) {
+        // Table 2 is over the finished runs; failed ones are counted and listed beside.
         let m: Vec<&RunMetrics> = members
             .iter()
+            .filter(|r| r.state == RunState::Done)
             .filter_map(|r| metrics.iter().find(|(id, _)| *id == r.id).map(|(_, m)| m))
             .collect();
         let col =
