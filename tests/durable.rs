@@ -155,8 +155,8 @@ fn sigkill_at_20_moments_then_resume_equals_an_uninterrupted_run_file_for_file()
     assert_same_tree(&clean.join("tiny"), &killed.join("tiny"));
 }
 
-#[test]
-fn sigterm_checkpoints_exits_0_and_the_resumed_run_is_identical() {
+/// Stops a sweep with `signal` after its first checkpoint, then resumes it.
+fn stop_with_then_resume(signal: i32) {
     let (dir, spec) = spec_file(ONE_RUN);
     let (clean, stopped) = (dir.path().join("clean"), dir.path().join("stopped"));
     assert!(sweep(&spec, &clean, &[]).status.success());
@@ -181,7 +181,7 @@ fn sigterm_checkpoints_exits_0_and_the_resumed_run_is_identical() {
         std::thread::sleep(Duration::from_millis(2));
     }
     // SAFETY: sends a signal to our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    unsafe { libc::kill(child.id() as i32, signal) };
     let out = child.wait_with_output().unwrap();
     let text = stderr(&out);
     assert_eq!(out.status.code(), Some(0), "{text}");
@@ -192,6 +192,16 @@ fn sigterm_checkpoints_exits_0_and_the_resumed_run_is_identical() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stderr(&out).contains("1 sealed in this call"));
     assert_same_tree(&clean.join("tiny"), &stopped.join("tiny"));
+}
+
+#[test]
+fn sigterm_checkpoints_exits_0_and_the_resumed_run_is_identical() {
+    stop_with_then_resume(libc::SIGTERM);
+}
+
+#[test]
+fn sigusr1_as_slurm_sends_it_does_the_same() {
+    stop_with_then_resume(libc::SIGUSR1);
 }
 
 #[test]
@@ -405,4 +415,29 @@ fn a_records_only_copy_of_a_sweep_reports_the_same_tables() {
             name.display()
         );
     }
+}
+
+#[test]
+fn slurm_tasks_checkpoint_before_their_time_limit_and_the_report_runs_whatever_their_state() {
+    let (dir, spec) = spec_file(ONE_RUN);
+    let out = command(&[
+        "submit",
+        spec.to_str().unwrap(),
+        "--results",
+        dir.path().join("r").to_str().unwrap(),
+        "--tasks",
+        "1",
+        "--dry-run",
+    ])
+    .output()
+    .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", stderr(&out));
+    assert!(text.contains("#SBATCH --signal=B:USR1@120"), "{text}");
+    assert!(
+        text.contains("exec "),
+        "auvtrack must be the batch shell itself: {text}"
+    );
+    assert!(text.contains("--dependency=afterany:"), "{text}");
+    assert!(!text.contains("afterok"), "{text}");
 }
