@@ -292,25 +292,9 @@ pub fn write(
         for o in others {
             match o {
                 Some(o) => {
-                    let (x, y) = (c.scores(), o.scores());
-                    let poi = probability_of_improvement(&x, &y);
-                    let (lo, hi) = bootstrap_ci2(
-                        &x,
-                        &y,
-                        probability_of_improvement,
-                        cfg.bootstrap_reps,
-                        cfg.confidence,
-                        &mut rng,
-                    );
-                    row.push(format!(
-                        "{} [{}, {}] ({} vs {} runs)",
-                        pretty(Some(poi), 2),
-                        pretty(Some(lo), 2),
-                        pretty(Some(hi), 2),
-                        x.len(),
-                        y.len()
-                    ));
-                    r.extend([raw(Some(poi)), raw(Some(lo)), raw(Some(hi))]);
+                    let (cell, values) = improvement(c, o, cfg, &mut rng);
+                    row.push(cell);
+                    r.extend(values);
                 }
                 None => {
                     row.push("n/a".into());
@@ -337,6 +321,35 @@ pub fn write(
     }
     figures(out, &cells, cfg, &mut rng)?;
     Ok(md)
+}
+
+/// The probability that a run of `x` scores higher than a run of `y`, with its interval: the
+/// table cell and the three CSV values.
+fn improvement(
+    x: &CellRuns,
+    y: &CellRuns,
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> (String, [String; 3]) {
+    let (a, b) = (x.scores(), y.scores());
+    let poi = probability_of_improvement(&a, &b);
+    let (lo, hi) = bootstrap_ci2(
+        &a,
+        &b,
+        probability_of_improvement,
+        cfg.bootstrap_reps,
+        cfg.confidence,
+        rng,
+    );
+    let cell = format!(
+        "{} [{}, {}] ({} vs {} runs)",
+        pretty(Some(poi), 2),
+        pretty(Some(lo), 2),
+        pretty(Some(hi), 2),
+        a.len(),
+        b.len()
+    );
+    (cell, [raw(Some(poi)), raw(Some(lo)), raw(Some(hi))])
 }
 
 /// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
@@ -370,28 +383,12 @@ fn over_reference(
         }) else {
             continue;
         };
-        let (x, y) = (c.scores(), base.scores());
-        let poi = probability_of_improvement(&x, &y);
-        let (lo, hi) = bootstrap_ci2(
-            &x,
-            &y,
-            probability_of_improvement,
-            cfg.bootstrap_reps,
-            cfg.confidence,
-            rng,
-        );
+        let (cell, values) = improvement(c, base, cfg, rng);
         let mut row = columns.pretty(&c.key, c.p);
-        row.push(format!(
-            "{} [{}, {}] ({} vs {} runs)",
-            pretty(Some(poi), 2),
-            pretty(Some(lo), 2),
-            pretty(Some(hi), 2),
-            x.len(),
-            y.len()
-        ));
+        row.push(cell);
         t.pretty.push(row);
         let mut r = columns.raw(&c.key, c.p);
-        r.extend([raw(Some(poi)), raw(Some(lo)), raw(Some(hi))]);
+        r.extend(values);
         t.raw.push(r);
     }
     anyhow::ensure!(
