@@ -436,6 +436,7 @@ fn check_operand(rows: usize, cols: usize, len: usize, rs: usize, cs: usize) {
 /// A packed A operand (M x K, rows padded to 16, K padded to 32, bf16, 64-byte
 /// aligned): tiles of 16 rows x 32 k, ordered by row block then K chunk;
 /// padding is zero.
+#[derive(Clone)]
 pub struct PackedA {
     m: usize,
     k: usize,
@@ -447,6 +448,9 @@ pub struct PackedA {
     grain: Vec<i16>,
     /// Minimum of `grain` over the 16 rows of each tile (same index as `tiles`).
     tile_grain: Vec<i16>,
+    /// Whether `grain` is filled in: only the portable kernel reads it, so packing skips it
+    /// (a third of its cost) where AMX runs, and the portable kernel fills it in a copy.
+    with_grain: bool,
 }
 
 impl PackedA {
@@ -462,6 +466,7 @@ impl PackedA {
             tiles: vec![ZERO_TILE; mt * kt],
             grain: vec![0; mt * 16 * kt],
             tile_grain: vec![0; mt * kt],
+            with_grain: !amx_available(),
         };
         p.repack(a, rs, cs);
         p
@@ -484,6 +489,37 @@ impl PackedA {
     }
 }
 
+impl PackedA {
+    /// The grain of tile `t`'s 16 rows, from its packed values.
+    #[inline(always)]
+    unsafe fn set_grain<P: PackOps>(&mut self, t: usize) {
+        // SAFETY: forwarded from the caller (P's CPU features are present).
+        let keys = unsafe { P::row_keys(&self.tiles[t].0) };
+        let (i, q) = (t / self.kt, t % self.kt);
+        let mut tile_min = GRAIN_ZERO;
+        for (r, &key) in keys.iter().enumerate() {
+            let g = grain_of_key(key);
+            self.grain[(i * 16 + r) * self.kt + q] = g;
+            tile_min = tile_min.min(g);
+        }
+        self.tile_grain[t] = tile_min;
+    }
+
+    /// This operand with its grain filled in (a copy if it was packed without).
+    fn grained(&self) -> std::borrow::Cow<'_, PackedA> {
+        if self.with_grain {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let mut p = self.clone();
+        p.with_grain = true;
+        for t in 0..p.tiles.len() {
+            // SAFETY: the portable primitives need no CPU feature.
+            unsafe { p.set_grain::<PortablePack>(t) };
+        }
+        std::borrow::Cow::Owned(p)
+    }
+}
+
 impl Packable for PackedA {
     #[inline(always)]
     unsafe fn fill<P: PackOps>(&mut self, a: &[f32], rs: usize, cs: usize) {
@@ -495,7 +531,7 @@ impl Packable for PackedA {
                 let base = i * 16 * rs + q * 32 * cs;
                 let tile = &mut self.tiles[i * kt + q].0;
                 // Read the source along its most contiguous direction.
-                let keys = if cs <= rs {
+                if cs <= rs {
                     for (r, row) in tile.iter_mut().enumerate() {
                         if r < rows {
                             with_run(a, base + r * rs, ks, cs, |x| P::along(x, row));
@@ -503,7 +539,6 @@ impl Packable for PackedA {
                             *row = [0; 16];
                         }
                     }
-                    P::row_keys(tile)
                 } else {
                     let mut by_k = [[0u32; 16]; 16];
                     for (p, row) in by_k.iter_mut().enumerate() {
@@ -516,15 +551,10 @@ impl Packable for PackedA {
                         });
                     }
                     P::transpose(&by_k, tile);
-                    P::col_keys(&by_k)
-                };
-                let mut tile_min = GRAIN_ZERO;
-                for (r, &key) in keys.iter().enumerate() {
-                    let g = grain_of_key(key);
-                    self.grain[(i * 16 + r) * kt + q] = g;
-                    tile_min = tile_min.min(g);
                 }
-                self.tile_grain[i * kt + q] = tile_min;
+                if self.with_grain {
+                    self.set_grain::<P>(i * kt + q);
+                }
             }
         }
     }
@@ -535,6 +565,7 @@ impl Packable for PackedA {
 /// (k, k+1) and column n, two bf16 adjacent), padded with zeros to whole tiles
 /// (K to a multiple of 32, N to a multiple of 16), 64-byte aligned. Tiles are
 /// 16 k-pairs x 16 columns, ordered by column block then K chunk.
+#[derive(Clone)]
 pub struct PackedB {
     k: usize,
     n: usize,
@@ -546,6 +577,8 @@ pub struct PackedB {
     grain: Vec<i16>,
     /// Minimum of `grain` over the 16 columns of each tile.
     tile_grain: Vec<i16>,
+    /// Whether `grain` is filled in (see [`PackedA`]).
+    with_grain: bool,
 }
 
 impl PackedB {
@@ -561,6 +594,7 @@ impl PackedB {
             tiles: vec![ZERO_TILE; nt * kt],
             grain: vec![0; nt * 16 * kt],
             tile_grain: vec![0; nt * kt],
+            with_grain: !amx_available(),
         };
         p.repack(b, rs, cs);
         p
@@ -580,6 +614,37 @@ impl PackedB {
     /// Number of columns N.
     pub fn n(&self) -> usize {
         self.n
+    }
+}
+
+impl PackedB {
+    /// The grain of tile `t`'s 16 columns, from its packed values.
+    #[inline(always)]
+    unsafe fn set_grain<P: PackOps>(&mut self, t: usize) {
+        // SAFETY: forwarded from the caller (P's CPU features are present).
+        let keys = unsafe { P::col_keys(&self.tiles[t].0) };
+        let (j, q) = (t / self.kt, t % self.kt);
+        let mut tile_min = GRAIN_ZERO;
+        for (c, &key) in keys.iter().enumerate() {
+            let g = grain_of_key(key);
+            self.grain[(j * 16 + c) * self.kt + q] = g;
+            tile_min = tile_min.min(g);
+        }
+        self.tile_grain[t] = tile_min;
+    }
+
+    /// This operand with its grain filled in (a copy if it was packed without).
+    fn grained(&self) -> std::borrow::Cow<'_, PackedB> {
+        if self.with_grain {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let mut p = self.clone();
+        p.with_grain = true;
+        for t in 0..p.tiles.len() {
+            // SAFETY: the portable primitives need no CPU feature.
+            unsafe { p.set_grain::<PortablePack>(t) };
+        }
+        std::borrow::Cow::Owned(p)
     }
 }
 
@@ -611,13 +676,9 @@ impl Packable for PackedB {
                     }
                     P::transpose(&by_col, tile);
                 }
-                let mut tile_min = GRAIN_ZERO;
-                for (c, &key) in P::col_keys(tile).iter().enumerate() {
-                    let g = grain_of_key(key);
-                    self.grain[(j * 16 + c) * kt + q] = g;
-                    tile_min = tile_min.min(g);
+                if self.with_grain {
+                    self.set_grain::<P>(j * kt + q);
                 }
-                self.tile_grain[j * kt + q] = tile_min;
             }
         }
     }
@@ -713,6 +774,7 @@ pub fn gemm_bf16_portable(
     if !prepare(a, b, c, rsc, csc, accumulate) {
         return;
     }
+    let (a, b) = (&*a.grained(), &*b.grained());
     #[cfg(target_arch = "x86_64")]
     {
         if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512dq") {
@@ -1545,6 +1607,10 @@ mod tests {
                 PackedA::pack(rows, cols, &src, rs, cs),
                 PackedB::pack(rows, cols, &src, rs, cs),
             );
+            // With the grain, which packing skips where AMX runs.
+            (a.with_grain, b.with_grain) = (true, true);
+            a.repack(&src, rs, cs);
+            b.repack(&src, rs, cs);
             let (a_fast, b_fast) = (
                 (a.tiles.clone(), a.grain.clone()),
                 (b.tiles.clone(), b.grain.clone()),
@@ -1565,6 +1631,34 @@ mod tests {
     }
 
     #[test]
+    fn grain_filled_in_later_equals_grain_packed() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        for case in 0..40 {
+            let (rows, cols) = (1 + rng.next() as usize % 70, 1 + rng.next() as usize % 90);
+            let src = rng.matrix(rows * cols);
+            let (mut a, mut b) = (
+                PackedA::pack(rows, cols, &src, cols, 1),
+                PackedB::pack(rows, cols, &src, cols, 1),
+            );
+            (a.with_grain, b.with_grain) = (false, false);
+            a.repack(&src, cols, 1);
+            b.repack(&src, cols, 1);
+            let (la, lb) = (a.grained().into_owned(), b.grained().into_owned());
+            (a.with_grain, b.with_grain) = (true, true);
+            a.repack(&src, cols, 1);
+            b.repack(&src, cols, 1);
+            assert!(
+                la.grain == a.grain && la.tile_grain == a.tile_grain,
+                "A, case {case}"
+            );
+            assert!(
+                lb.grain == b.grain && lb.tile_grain == b.tile_grain,
+                "B, case {case}"
+            );
+        }
+    }
+
+    #[test]
     fn portable_kernel_variants_agree() {
         let mut rng = Rng(0x2545_f491_4f6c_dd1d);
         for case in 0..60 {
@@ -1575,6 +1669,8 @@ mod tests {
             );
             let a = PackedA::pack(m, k, &rng.matrix(m * k), k, 1);
             let b = PackedB::pack(k, n, &rng.matrix(k * n), n, 1);
+            // The kernels below read the grain, which gemm_bf16_portable fills in first.
+            let (a, b) = (a.grained().into_owned(), b.grained().into_owned());
             let old = rng.matrix(m * n);
             let accumulate = case % 2 == 0;
             let run = |f: &dyn Fn(&mut [f32])| {
