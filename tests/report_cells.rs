@@ -234,6 +234,33 @@ fn each_setting_is_compared_with_the_reference_setting() {
 }
 
 #[test]
+fn runs_of_one_cell_that_differ_beyond_their_seed_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path());
+    // An edited spec rerun into the same directory: one run of a cell with another gamma.
+    let run = std::fs::read_dir(&exp)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.join("DONE").exists())
+        .unwrap();
+    let path = run.join("config.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    meta["config"]["agent"]["gamma"] = serde_json::json!(0.9);
+    std::fs::write(&path, serde_json::to_string_pretty(&meta).unwrap()).unwrap();
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&exp)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("differ in more than their seed (agent.gamma)"),
+        "{err}"
+    );
+}
+
+#[test]
 fn train_summary_and_report_agree_on_every_run() {
     let dir = tempfile::tempdir().unwrap();
     let exp = sweep(dir.path());

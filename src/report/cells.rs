@@ -134,7 +134,7 @@ pub struct CellKey {
     /// Index in [`Algorithm::ALL`] (the paper's order).
     algorithm: usize,
     /// p, ordered.
-    p: AxisValue,
+    pub p: AxisValue,
 }
 
 impl CellKey {
@@ -175,6 +175,55 @@ pub fn cells(runs: &[RunInfo]) -> Vec<(CellKey, Vec<&RunInfo>)> {
         }
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// Cells whose runs differ in more than their seed (an edited spec rerun into the same
+/// directory): each with the config keys that differ, for a warning.
+pub fn mixed_cells(cells: &[(CellKey, Vec<&RunInfo>)]) -> Vec<(String, Vec<String>)> {
+    fn flat(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
+        match v {
+            Value::Object(m) => m.iter().for_each(|(k, c)| {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flat(&key, c, out)
+            }),
+            other => out.push((prefix.to_string(), other.clone())),
+        }
+    }
+    let mut out = Vec::new();
+    for (key, members) in cells {
+        let configs: Vec<Vec<(String, Value)>> = members
+            .iter()
+            .filter_map(|r| r.config.as_ref())
+            .map(|c| {
+                let mut v = Vec::new();
+                flat("", &c.recorded(), &mut v);
+                v.retain(|(k, _)| k != "seed");
+                v
+            })
+            .collect();
+        let Some(first) = configs.first() else {
+            continue;
+        };
+        let mut differing: Vec<String> = configs
+            .iter()
+            .flat_map(|c| {
+                c.iter()
+                    .filter(|kv| !first.contains(kv))
+                    .map(|(k, _)| k.clone())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        differing.sort();
+        differing.dedup();
+        if !differing.is_empty() {
+            out.push((format!("{} p={}", key.label(), key.p), differing));
+        }
+    }
     out
 }
 

@@ -388,6 +388,12 @@ pub fn report(
             .as_ref()
             .is_some_and(|c| select(c, r.variant.as_deref()))
     });
+    for (cell, keys) in cells::mixed_cells(&cells(&runs)) {
+        eprintln!(
+            "warning: the runs of cell {cell} differ in more than their seed ({}): an edited spec rerun into the same directory? They are pooled.",
+            keys.join(", ")
+        );
+    }
     let metrics = run_metrics(&runs, cfg.metrics())?;
     run_table::write(out, &runs, &metrics, cfg.metrics())?;
     let cells = table2_cells(&runs, &metrics, cfg);
