@@ -54,8 +54,8 @@ OFFSET_RESULTS ?= $(RESULTS)/ablation-offset-b-quick
 NB_OUT ?=
 notebooks: pyenv build
 	@for d in $(ALPHA_RESULTS) $(OFFSET_RESULTS); do [ -d $$d ] || { echo "$$d: no run records here; run 'make ablations' (or set ALPHA_RESULTS= and OFFSET_RESULTS= to experiment directories)"; exit 1; }; done
-	$(BIN) report $(ALPHA_RESULTS) > /dev/null
-	$(BIN) report $(OFFSET_RESULTS) > /dev/null
+	$(BIN) report $(ALPHA_RESULTS) --set report.reference=variant=linear-1000 > /dev/null
+	$(BIN) report $(OFFSET_RESULTS) --set report.reference=replay.offset_b=1e-6 > /dev/null
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_alpha.ipynb $(abspath $(ALPHA_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_alpha.ipynb)
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_offset_b.ipynb $(abspath $(OFFSET_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_offset_b.ipynb)
 

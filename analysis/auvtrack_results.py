@@ -130,3 +130,27 @@ def curves(lf: pl.LazyFrame, by: str, column: str = "return") -> dict:
         boot = np.stack([y[:, i].mean(axis=1) for i in idx])
         out[key] = (x, y.mean(axis=1), np.quantile(boot, 0.025, axis=0), np.quantile(boot, 0.975, axis=0))
     return out
+
+
+def report_table(results: str | pathlib.Path, name: str) -> pl.DataFrame:
+    """A table `auvtrack report` wrote beside the runs (`statistics`, `over_reference`,
+    `improvement`, `table2`): the across-seed statistics have one definition, the report's."""
+    path = pathlib.Path(results) / f"{name}.csv"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: run `auvtrack report {results}` first (make notebooks does)")
+    return pl.read_csv(path)
+
+
+def sampler_statistics(lf: pl.LazyFrame, by: str) -> pl.DataFrame:
+    """Per value of `by` and episode, the mean over seeds of what the sampler recorded: the
+    uniform share 1 - mu, the normalised entropy of P and its spread max P / min P."""
+    return (
+        lf.group_by(by, "episode")
+        .agg(
+            (1 - pl.col("priority_share")).mean().alias("uniform_share"),
+            pl.col("priority_entropy").mean(),
+            pl.col("priority_spread").mean(),
+        )
+        .sort(by, "episode")
+        .collect()
+    )
