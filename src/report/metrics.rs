@@ -118,9 +118,23 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
             col("return").var(0).alias("reward_variance"),
             col("return_final").median().alias("late_median"),
         ]);
+    // The trailing mean as an explicit sum, oldest episode first, over the episodes there are:
+    // the same additions in the same order on every evaluation (polars' horizontal mean gave
+    // last-bit differences between two reports of the same records).
     let shifted: Vec<Expr> = (0..s.window)
+        .rev()
         .map(|k| col("return_final").shift(lit(k as i64)).over([col("run")]))
         .collect::<PolarsResult<_>>()?;
+    let sum = shifted
+        .iter()
+        .map(|e| e.clone().fill_null(lit(0.0)))
+        .reduce(|a, b| a + b)
+        .expect("a window of at least one episode");
+    let count = shifted
+        .iter()
+        .map(|e| e.clone().is_not_null().cast(DataType::Float64))
+        .reduce(|a, b| a + b)
+        .expect("a window of at least one episode");
     let first = |lf: LazyFrame, pred: Expr, name: &str| {
         lf.filter(pred)
             .group_by([col("run")])
@@ -128,7 +142,7 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
     };
     let trailing = sorted
         .clone()
-        .with_column(polars::lazy::dsl::mean_horizontal(shifted, true)?.alias("trailing"));
+        .with_column((sum / count).alias("trailing"));
     let crossed = first(
         trailing.clone(),
         col("trailing").gt_eq(lit(s.threshold)),
