@@ -140,9 +140,7 @@ pub fn per_run(episodes: LazyFrame, s: MetricSettings) -> PolarsResult<DataFrame
             .group_by([col("run")])
             .agg([(col("episode").min() + lit(1u64)).alias(name)])
     };
-    let trailing = sorted
-        .clone()
-        .with_column((sum / count).alias("trailing"));
+    let trailing = sorted.clone().with_column((sum / count).alias("trailing"));
     let crossed = first(
         trailing.clone(),
         col("trailing").gt_eq(lit(s.threshold)),
