@@ -42,18 +42,14 @@ pub struct EvalArgs {
 
 /// The config of a trained run (`RESULTS_DIR/RUN_ID`) from its config.json.
 pub(super) fn run_config(dir: &std::path::Path) -> Result<crate::config::Config, UsageError> {
-    let path = dir.join("config.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        UsageError(format!(
-            "{}: cannot read {}: {e} (is this a run directory?)",
-            dir.display(),
-            path.display()
-        ))
-    })?;
-    let meta: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| UsageError(format!("{}: {e}", path.display())))?;
-    serde_json::from_value(meta["config"].clone())
-        .map_err(|e| UsageError(format!("{}: `config`: {e}", path.display())))
+    crate::experiment::runner::read_recorded(dir)
+        .map(|r| r.run.config)
+        .map_err(|e| {
+            UsageError(format!(
+                "{}: {e:#} (is this a run directory?)",
+                dir.display()
+            ))
+        })
 }
 
 fn controller(name: &str, cfg: &crate::config::Config) -> Result<Box<dyn Policy>, UsageError> {

@@ -24,7 +24,7 @@ pub fn run(args: InspectArgs) -> anyhow::Result<ExitCode> {
     };
     if !path.exists() {
         return Err(UsageError(format!(
-            "{}: no episodes.mcap here (is this a run directory?)",
+            "{}: no episodes.mcap here (is this a run directory? A committed record has no MCAP: `auvtrack verify --keep RUN` regenerates it)",
             path.display()
         ))
         .into());

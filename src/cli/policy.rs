@@ -45,7 +45,7 @@ pub fn run(args: PolicyArgs) -> anyhow::Result<ExitCode> {
     let cfg = run_config(&args.run)?;
     let unfinished = |e: crate::record::WeightsError| {
         UsageError(format!(
-            "{}: {e} (is the run finished?)",
+            "{}: {e} (is the run finished? A committed record has no critic: `auvtrack verify --keep RUN` regenerates it)",
             args.run.display()
         ))
     };

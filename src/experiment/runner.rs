@@ -68,10 +68,6 @@ pub struct Summary {
     pub failed: Vec<String>,
     /// Runs that had failed before and were not retried.
     pub failed_before: usize,
-    /// Runs stopped (deadline or signal) with a checkpoint in this call.
-    pub checkpointed: usize,
-    /// Runs not started because of the deadline or a signal.
-    pub not_started: usize,
     /// At the end: runs with a checkpoint to continue from, and runs not started at all.
     pub left: (usize, usize),
     /// Runs another process was running (or finished meanwhile).
@@ -374,8 +370,6 @@ pub fn run_all(
     ));
     let done_runs = AtomicUsize::new(0);
     let failed = Mutex::new(Vec::new());
-    let checkpointed = AtomicUsize::new(0);
-    let not_started = AtomicUsize::new(0);
     let elsewhere = AtomicUsize::new(0);
     let plain = PlainProgress {
         last: Mutex::new(Instant::now()),
@@ -429,7 +423,6 @@ pub fn run_all(
                     Instant::now() + Duration::from_secs_f64(secs.min(1e9)) <= deadline
                 });
                 if stop.load(Ordering::Relaxed) || !fits_before_deadline {
-                    not_started.fetch_add(1, Ordering::Relaxed);
                     return;
                 }
                 let dir = RunDir::new(exp_dir, &run.id);
@@ -520,9 +513,8 @@ pub fn run_all(
                     Outcome::Done => {
                         done_runs.fetch_add(1, Ordering::Relaxed);
                     }
-                    Outcome::Stopped => {
-                        checkpointed.fetch_add(1, Ordering::Relaxed);
-                    }
+                    // Counted at the end, from the checkpoint on disk.
+                    Outcome::Stopped => {}
                     Outcome::Failed(reason) => {
                         failed.lock().expect("lock").push(run.label());
                         let _ = std::fs::create_dir_all(&dir.path);
@@ -548,29 +540,22 @@ pub fn run_all(
     overall.finish_and_clear();
     summary.ran = done_runs.into_inner();
     summary.failed = failed.into_inner().expect("lock");
-    summary.checkpointed = checkpointed.into_inner();
-    summary.not_started = not_started.into_inner();
     summary.elsewhere = elsewhere.into_inner();
     summary.updates_done = throughput.updates.into_inner();
+    // What is left, from disk (each run's state hashes its record once).
     for r in runs {
-        match RunDir::new(exp_dir, &r.id).state() {
-            RunState::Done | RunState::Failed(_) => {}
-            _ if resume_episode(exp_dir, &r.id) > 0 => summary.left.0 += 1,
-            _ => summary.left.1 += 1,
+        let state = RunDir::new(exp_dir, &r.id).state();
+        let from = resume_episode(exp_dir, &r.id);
+        let unfinished = !matches!(state, RunState::Done | RunState::Failed(_));
+        if unfinished && from > 0 {
+            summary.left.0 += 1;
+        } else if unfinished {
+            summary.left.1 += 1;
+        }
+        if unfinished || (matches!(state, RunState::Failed(_)) && opts.retry_failed) {
+            summary.updates_left += updates_between(&r.config, from, r.config.train.episodes);
         }
     }
-    summary.updates_left = runs
-        .iter()
-        .filter(|r| match RunDir::new(exp_dir, &r.id).state() {
-            RunState::Done => false,
-            RunState::Failed(_) => opts.retry_failed,
-            _ => true,
-        })
-        .map(|r| {
-            let c = &r.config;
-            updates_between(c, resume_episode(exp_dir, &r.id), c.train.episodes)
-        })
-        .sum();
     Ok(summary)
 }
 
