@@ -397,7 +397,7 @@ pub fn report(
     let metrics = run_metrics(&runs, cfg.metrics())?;
     run_table::write(out, &runs, &metrics, cfg.metrics())?;
     let cells = table2_cells(&runs, &metrics, cfg);
-    let t = table2(&cells, cfg);
+    let mut t = table2(&cells, cfg);
     let name = experiment_dir
         .file_name()
         .and_then(|n| n.to_str())
@@ -429,18 +429,13 @@ pub fn report(
                 .map(move |(seed, why)| format!("- {} p={} seed {seed}: {why}", c.key.label(), c.p))
         })
         .collect();
-    let mut md = t.write_all(out, "table2", &intro, &format!("Table 2 ({name})"))?;
     if !failures.is_empty() {
-        let list = format!(
+        t.notes = format!(
             "\nFailed runs (results, not retried):\n\n{}\n",
             failures.join("\n")
         );
-        md += &list;
-        let path = out.join("table2.md");
-        let mut text = std::fs::read_to_string(&path)?;
-        text += &list;
-        crate::fsutil::write_atomic(&path, text.as_bytes())?;
     }
+    let mut md = t.write_all(out, "table2", &intro, &format!("Table 2 ({name})"))?;
     let statistics = claims::write(out, &runs, &metrics, cfg).context("statistics")?;
     md += "\n";
     md += &statistics;

@@ -11,6 +11,8 @@ pub struct Table {
     pub csv_headers: Vec<String>,
     /// Rows for CSV (full precision, one value per column).
     pub raw: Vec<Vec<String>>,
+    /// Markdown after the table (in `stem.md` only).
+    pub notes: String,
 }
 
 /// A number for a CSV cell (empty for NaN or none).
@@ -39,7 +41,7 @@ impl Table {
         intro: &str,
         caption: &str,
     ) -> std::io::Result<String> {
-        let md = format!("{intro}{}", self.markdown());
+        let md = format!("{intro}{}{}", self.markdown(), self.notes);
         crate::fsutil::write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())?;
         crate::fsutil::write_atomic(&dir.join(format!("{stem}.csv")), self.csv().as_bytes())?;
         crate::fsutil::write_atomic(
