@@ -393,10 +393,64 @@ impl PackOps for Avx512Pack {
 }
 
 /// The shared body of both operands' `repack`.
-trait Packable {
+trait Packable: Clone {
     /// # Safety
     /// The CPU features of `P` must be present.
     unsafe fn fill<P: PackOps>(&mut self, src: &[f32], rs: usize, cs: usize);
+
+    /// The minimum key of each of tile `t`'s 16 lines (rows of A, columns of B), with its
+    /// per-line grain and its tile grain to store into.
+    ///
+    /// # Safety
+    /// The CPU features of `P` must be present.
+    unsafe fn tile_keys<P: PackOps>(&mut self, t: usize) -> ([u32; 16], GrainSlots<'_>);
+
+    /// Whether the grain is filled in.
+    fn has_grain(&self) -> bool;
+
+    /// Marks the grain as filled in.
+    fn mark_grain(&mut self);
+
+    /// Number of tiles.
+    fn tile_count(&self) -> usize;
+
+    /// Fills in the grain of tile `t` from its packed values.
+    ///
+    /// # Safety
+    /// The CPU features of `P` must be present.
+    #[inline(always)]
+    unsafe fn set_grain<P: PackOps>(&mut self, t: usize) {
+        // SAFETY: forwarded from the caller.
+        let (keys, slots) = unsafe { self.tile_keys::<P>(t) };
+        let mut tile_min = GRAIN_ZERO;
+        for (l, &key) in keys.iter().enumerate() {
+            let g = grain_of_key(key);
+            slots.lines[l * slots.stride] = g;
+            tile_min = tile_min.min(g);
+        }
+        *slots.tile = tile_min;
+    }
+
+    /// This operand with its grain filled in (a copy if it was packed without).
+    fn grained(&self) -> std::borrow::Cow<'_, Self> {
+        if self.has_grain() {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let mut p = self.clone();
+        p.mark_grain();
+        for t in 0..p.tile_count() {
+            // SAFETY: the portable primitives need no CPU feature.
+            unsafe { p.set_grain::<PortablePack>(t) };
+        }
+        std::borrow::Cow::Owned(p)
+    }
+}
+
+/// Where one tile's grain goes: its 16 lines' entries (`stride` apart) and its minimum.
+struct GrainSlots<'a> {
+    lines: &'a mut [i16],
+    stride: usize,
+    tile: &'a mut i16,
 }
 
 /// `fill` with the AVX-512 primitives where the CPU has them, else portable.
@@ -489,38 +543,33 @@ impl PackedA {
     }
 }
 
-impl PackedA {
-    /// The grain of tile `t`'s 16 rows, from its packed values.
+impl Packable for PackedA {
     #[inline(always)]
-    unsafe fn set_grain<P: PackOps>(&mut self, t: usize) {
-        // SAFETY: forwarded from the caller (P's CPU features are present).
+    unsafe fn tile_keys<P: PackOps>(&mut self, t: usize) -> ([u32; 16], GrainSlots<'_>) {
+        // SAFETY: forwarded from the caller.
         let keys = unsafe { P::row_keys(&self.tiles[t].0) };
         let (i, q) = (t / self.kt, t % self.kt);
-        let mut tile_min = GRAIN_ZERO;
-        for (r, &key) in keys.iter().enumerate() {
-            let g = grain_of_key(key);
-            self.grain[(i * 16 + r) * self.kt + q] = g;
-            tile_min = tile_min.min(g);
-        }
-        self.tile_grain[t] = tile_min;
+        let start = i * 16 * self.kt + q;
+        let slots = GrainSlots {
+            lines: &mut self.grain[start..],
+            stride: self.kt,
+            tile: &mut self.tile_grain[t],
+        };
+        (keys, slots)
     }
 
-    /// This operand with its grain filled in (a copy if it was packed without).
-    fn grained(&self) -> std::borrow::Cow<'_, PackedA> {
-        if self.with_grain {
-            return std::borrow::Cow::Borrowed(self);
-        }
-        let mut p = self.clone();
-        p.with_grain = true;
-        for t in 0..p.tiles.len() {
-            // SAFETY: the portable primitives need no CPU feature.
-            unsafe { p.set_grain::<PortablePack>(t) };
-        }
-        std::borrow::Cow::Owned(p)
+    fn has_grain(&self) -> bool {
+        self.with_grain
     }
-}
 
-impl Packable for PackedA {
+    fn mark_grain(&mut self) {
+        self.with_grain = true;
+    }
+
+    fn tile_count(&self) -> usize {
+        self.tiles.len()
+    }
+
     #[inline(always)]
     unsafe fn fill<P: PackOps>(&mut self, a: &[f32], rs: usize, cs: usize) {
         let kt = self.kt;
@@ -617,38 +666,33 @@ impl PackedB {
     }
 }
 
-impl PackedB {
-    /// The grain of tile `t`'s 16 columns, from its packed values.
+impl Packable for PackedB {
     #[inline(always)]
-    unsafe fn set_grain<P: PackOps>(&mut self, t: usize) {
-        // SAFETY: forwarded from the caller (P's CPU features are present).
+    unsafe fn tile_keys<P: PackOps>(&mut self, t: usize) -> ([u32; 16], GrainSlots<'_>) {
+        // SAFETY: forwarded from the caller.
         let keys = unsafe { P::col_keys(&self.tiles[t].0) };
         let (j, q) = (t / self.kt, t % self.kt);
-        let mut tile_min = GRAIN_ZERO;
-        for (c, &key) in keys.iter().enumerate() {
-            let g = grain_of_key(key);
-            self.grain[(j * 16 + c) * self.kt + q] = g;
-            tile_min = tile_min.min(g);
-        }
-        self.tile_grain[t] = tile_min;
+        let start = j * 16 * self.kt + q;
+        let slots = GrainSlots {
+            lines: &mut self.grain[start..],
+            stride: self.kt,
+            tile: &mut self.tile_grain[t],
+        };
+        (keys, slots)
     }
 
-    /// This operand with its grain filled in (a copy if it was packed without).
-    fn grained(&self) -> std::borrow::Cow<'_, PackedB> {
-        if self.with_grain {
-            return std::borrow::Cow::Borrowed(self);
-        }
-        let mut p = self.clone();
-        p.with_grain = true;
-        for t in 0..p.tiles.len() {
-            // SAFETY: the portable primitives need no CPU feature.
-            unsafe { p.set_grain::<PortablePack>(t) };
-        }
-        std::borrow::Cow::Owned(p)
+    fn has_grain(&self) -> bool {
+        self.with_grain
     }
-}
 
-impl Packable for PackedB {
+    fn mark_grain(&mut self) {
+        self.with_grain = true;
+    }
+
+    fn tile_count(&self) -> usize {
+        self.tiles.len()
+    }
+
     #[inline(always)]
     unsafe fn fill<P: PackOps>(&mut self, b: &[f32], rs: usize, cs: usize) {
         let kt = self.kt;
