@@ -60,6 +60,36 @@ const F32_BEFORE: [(&str, &str); 6] = [
     ),
 ];
 
+/// SHA-256 of this spec's run files in bf16, made by the code that ran the precision study
+/// (commit 86f0b14): later speed work must keep what a bf16 run computes, or the study's
+/// verdict and its records stop describing the code.
+const BF16_STUDY: [(&str, &str); 6] = [
+    (
+        "config.json",
+        "308e102d5f1353724dbe4fef810619336b3e9164f45ee281021f1c9fa0ea707d",
+    ),
+    (
+        "episodes.parquet",
+        "6240e74024109e6b13c3d86233c20f213ade69738d533efe1395c8d844a3b720",
+    ),
+    (
+        "eval.parquet",
+        "73cd3bc9408da61bebda34692ae4b6537cebeb5229428dd0f9b6646a089bf995",
+    ),
+    (
+        "actor.f32",
+        "e347975f855c285a8d6fd53526b8a2146a1868e26c6020de8ae561605face38f",
+    ),
+    (
+        "critic.f32",
+        "c7fd2b3b652635ea3ce927f0b01690331caeea72f64f5d14a7c188d635ecea31",
+    ),
+    (
+        "episodes.mcap",
+        "0f4cd407592b3bb9de60d70bb4d9fa4e9d69cdb6d96cede8f5d09f52b83ff42b",
+    ),
+];
+
 const FILES: [&str; 6] = [
     "config.json",
     "episodes.parquet",
@@ -100,18 +130,33 @@ fn runs(exp: &Path) -> Vec<PathBuf> {
     v
 }
 
+/// Runs `spec` (one seed) and compares its files with `want`, saying `what` made those.
+fn assert_run_files(spec: &str, want: &[(&str, &str)], what: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let run = runs(&sweep(spec, dir.path(), "1", false)).remove(0);
+    for (file, want) in want {
+        let got = auvtrack::experiment::run_dir::file_sha256(&run.join(file)).unwrap();
+        assert_eq!(&got, want, "{file} differs from {what}'s");
+    }
+}
+
 #[test]
 fn the_f32_path_computes_what_it_computed_before_bf16() {
     if !std::arch::is_x86_feature_detected!("avx512f") {
         eprintln!("skipped: the stored bytes were made with matrixmultiply's AVX-512 kernel");
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let run = runs(&sweep(SPEC, dir.path(), "1", false)).remove(0);
-    for (file, want) in F32_BEFORE {
-        let got = auvtrack::experiment::run_dir::file_sha256(&run.join(file)).unwrap();
-        assert_eq!(got, want, "{file} differs from the pre-bf16 code's");
+    assert_run_files(SPEC, &F32_BEFORE, "the pre-bf16 code");
+}
+
+#[test]
+fn the_bf16_path_computes_what_it_computed_for_the_precision_study() {
+    if !std::arch::is_x86_feature_detected!("avx512f") {
+        eprintln!("skipped: the small f32 layers of the stored bytes used matrixmultiply's AVX-512 kernel");
+        return;
     }
+    let spec = SPEC.replace("batch_size = 32", "batch_size = 32\nprecision = \"bf16\"");
+    assert_run_files(&spec, &BF16_STUDY, "the precision study's code");
 }
 
 #[test]

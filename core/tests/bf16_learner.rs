@@ -96,3 +96,45 @@ fn bf16_gradients_are_within_bf16s_precision_of_f64_and_f32_is_far_closer() {
         "bf16 {actor16:e} {critic16:e}, f32 {actor32:e} {critic32:e}"
     );
 }
+
+/// The packed bf16 weights the optimiser refreshes column block by column block equal packing
+/// the weights afresh (bit for bit, over several learning updates, with and without the twin
+/// critic), and every large product of an update uses them: 12 a paper-shaped update (the actor's
+/// hidden layer 3 times, the critic's two joint blocks 9 times counting its target's), and 6 more for a twin.
+#[test]
+fn packed_weights_refreshed_by_adam_equal_fresh_packs_and_serve_every_large_product() {
+    let _bf16 = Precision::Bf16.enable();
+    for twin in [false, true] {
+        let cfg = AgentConfig {
+            actor_optimizer: AdamConfig::default(),
+            critic_optimizer: AdamConfig::default(),
+            twin_critics: twin,
+            ..config()
+        };
+        let (b32, _) = batch(cfg.batch_size);
+        let mut kept = Ddpg::<f32>::new(cfg.clone(), &mut ChaCha8Rng::seed_from_u64(3));
+        let mut fresh = Ddpg::<f32>::new(cfg, &mut ChaCha8Rng::seed_from_u64(3));
+        for _ in 0..5 {
+            let before = auvtrack_core::nn::products_using_packs();
+            kept.update(&b32, None);
+            let used = auvtrack_core::nn::products_using_packs() - before;
+            assert_eq!(used, if twin { 12 + 6 } else { 12 }, "twin {twin}");
+            // params_mut drops the packs: the next update packs every matrix afresh.
+            fresh.params_mut();
+            fresh.update(&b32, None);
+        }
+        let bits = |a: &Ddpg<f32>| {
+            let (actor, critic) = (a.actor().params.clone(), a.critic().1.to_vec());
+            let twin = a
+                .twin_critic()
+                .map(|(p, t)| [p, t].concat())
+                .unwrap_or_default();
+            [actor, critic, twin]
+                .concat()
+                .iter()
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&kept), bits(&fresh), "twin {twin}");
+    }
+}

@@ -4,6 +4,7 @@ use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use super::packed::{adam_step, enter, NetPacks, Which};
 use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
 use crate::nn::{Adam, Mlp, MlpBuffers, Real};
@@ -62,6 +63,8 @@ pub struct Ddpg<T: Real = f32> {
     actor_target: Vec<T>,
     actor_grads: Vec<T>,
     actor_opt: Adam<T>,
+    /// The actor's packed bf16 weights (bf16 learners only; rebuilt when None).
+    actor_packs: Option<NetPacks>,
     critic: Critic,
     q: CriticWeights<T>,
     twin: Option<TwinCritic<T>>,
@@ -79,6 +82,9 @@ struct CriticWeights<T> {
     target: Vec<T>,
     grads: Vec<T>,
     opt: Adam<T>,
+    /// The packed bf16 weights (bf16 learners only; rebuilt when None, never stored).
+    #[serde(skip)]
+    packs: Option<NetPacks>,
 }
 
 /// The second critic of clipped double Q-learning (Fujimoto et al. 2018, TD3): same shape,
@@ -163,6 +169,7 @@ impl<T: Real> CriticWeights<T> {
             target: params.clone(),
             grads: vec![T::zero(); params.len()],
             opt: Adam::new(opt, params.len()),
+            packs: None,
             params,
         }
     }
@@ -179,24 +186,31 @@ impl<T: Real> CriticWeights<T> {
         td: &mut [T],
         tau: f64,
     ) -> f64 {
-        critic.forward(&self.params, &batch.states, &batch.actions, buf);
-        td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
         let mut loss = 0.0;
-        let two_over_n = T::of_f64(2.0) * T::of_f64(1.0 / td.len() as f64);
-        for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
-            let w = weights.map_or(T::one(), |w| w[i]);
-            loss += (w * delta * delta).as_f64();
-            *dq = -two_over_n * w * delta;
+        {
+            let _packed = enter(&self.packs, Which::Online, &self.params);
+            critic.forward(&self.params, &batch.states, &batch.actions, buf);
+            td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
+            let two_over_n = T::of_f64(2.0) * T::of_f64(1.0 / td.len() as f64);
+            for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
+                let w = weights.map_or(T::one(), |w| w[i]);
+                loss += (w * delta * delta).as_f64();
+                *dq = -two_over_n * w * delta;
+            }
+            critic.backward_params(
+                &self.params,
+                &batch.states,
+                &batch.actions,
+                buf,
+                &mut self.grads,
+            );
         }
-        critic.backward_params(
-            &self.params,
-            &batch.states,
-            &batch.actions,
-            buf,
-            &mut self.grads,
+        adam_step(
+            &mut self.opt,
+            (&mut self.params, &self.grads),
+            (&mut self.target, tau),
+            self.packs.as_mut(),
         );
-        self.opt
-            .step(&mut self.params, &self.grads, Some((&mut self.target, tau)));
         loss
     }
 }
@@ -248,6 +262,7 @@ impl<T: Real> Ddpg<T> {
             actor_target: actor_params.clone(),
             actor_grads: vec![T::zero(); na],
             actor_opt: Adam::new(cfg.actor_optimizer, na),
+            actor_packs: None,
             actor: Actor::new(net, actor_params),
             q: CriticWeights::new(critic_params, cfg.critic_optimizer),
             critic,
@@ -283,21 +298,28 @@ impl<T: Real> Ddpg<T> {
         assert_eq!(batch.len(), n, "batch size differs from agent.batch_size");
         let inv_n = T::of_f64(1.0 / n as f64);
         let gamma = T::of_f64(self.cfg.gamma);
+        self.pack_weights_if_bf16();
         let net = &self.actor.net;
 
         // Critic: y = r + gamma Q'(s', mu'(s')), minimise mean w (y - Q(s, a))^2.
-        net.forward(
-            &self.actor_target,
-            &[&batch.next_states],
-            &mut self.actor_buf,
-        );
+        {
+            let _packed = enter(&self.actor_packs, Which::Target, &self.actor_target);
+            net.forward(
+                &self.actor_target,
+                &[&batch.next_states],
+                &mut self.actor_buf,
+            );
+        }
         let next_actions = self.actor_buf.output();
-        self.critic.forward(
-            &self.q.target,
-            &batch.next_states,
-            next_actions,
-            &mut self.critic_buf,
-        );
+        {
+            let _packed = enter(&self.q.packs, Which::Target, &self.q.target);
+            self.critic.forward(
+                &self.q.target,
+                &batch.next_states,
+                next_actions,
+                &mut self.critic_buf,
+            );
+        }
         for (td, (&r, &q_next)) in self
             .td
             .iter_mut()
@@ -307,6 +329,7 @@ impl<T: Real> Ddpg<T> {
         }
         if let Some(twin) = &mut self.twin {
             // y = r + gamma min(Q'_1, Q'_2)(s', mu'(s')); the twin keeps y until its own step.
+            let _packed = enter(&twin.q.packs, Which::Target, &twin.q.target);
             self.critic.forward(
                 &twin.q.target,
                 &batch.next_states,
@@ -337,46 +360,68 @@ impl<T: Real> Ddpg<T> {
         }
 
         // Actor: ascend mean Q(s, mu(s)) through dQ/da.
-        net.forward(&self.actor.params, &[&batch.states], &mut self.actor_buf);
-        self.critic.forward(
-            &self.q.params,
-            &batch.states,
-            self.actor_buf.output(),
-            &mut self.critic_buf,
-        );
-        let actor_q = self.critic_buf.q().iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
-        self.critic_buf
-            .q_grad_mut()
-            .iter_mut()
-            .for_each(|g| *g = -inv_n);
-        let pi = self.actor_buf.output();
-        self.critic.backward_action(
-            &self.q.params,
-            &batch.states,
-            pi,
-            &mut self.critic_buf,
-            &mut self.dq_da,
-        );
-        self.actor_buf
-            .output_grad_mut()
-            .copy_from_slice(&self.dq_da);
-        net.backward(
-            &self.actor.params,
-            &[&batch.states],
-            &mut self.actor_buf,
-            Some(&mut self.actor_grads),
-            &mut [None],
-        );
-        self.actor_opt.step(
-            &mut self.actor.params,
-            &self.actor_grads,
-            Some((&mut self.actor_target, tau)),
+        let actor_q;
+        {
+            let _actor = enter(&self.actor_packs, Which::Online, &self.actor.params);
+            let _critic = enter(&self.q.packs, Which::Online, &self.q.params);
+            net.forward(&self.actor.params, &[&batch.states], &mut self.actor_buf);
+            self.critic.forward(
+                &self.q.params,
+                &batch.states,
+                self.actor_buf.output(),
+                &mut self.critic_buf,
+            );
+            actor_q = self.critic_buf.q().iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
+            self.critic_buf
+                .q_grad_mut()
+                .iter_mut()
+                .for_each(|g| *g = -inv_n);
+            let pi = self.actor_buf.output();
+            self.critic.backward_action(
+                &self.q.params,
+                &batch.states,
+                pi,
+                &mut self.critic_buf,
+                &mut self.dq_da,
+            );
+            self.actor_buf
+                .output_grad_mut()
+                .copy_from_slice(&self.dq_da);
+            net.backward(
+                &self.actor.params,
+                &[&batch.states],
+                &mut self.actor_buf,
+                Some(&mut self.actor_grads),
+                &mut [None],
+            );
+        }
+        adam_step(
+            &mut self.actor_opt,
+            (&mut self.actor.params, &self.actor_grads),
+            (&mut self.actor_target, tau),
+            self.actor_packs.as_mut(),
         );
 
         UpdateOutcome {
             td_errors: &self.td,
             critic_loss: critic_loss / n as f64,
             actor_q,
+        }
+    }
+
+    /// Packs the large weights for the bf16 products if this thread runs them and they are not
+    /// packed yet (the first update, or after [`params_mut`](Self::params_mut)).
+    fn pack_weights_if_bf16(&mut self) {
+        if self.actor_packs.is_none() {
+            let layers = &self.actor.net.layers;
+            self.actor_packs = NetPacks::when_bf16(layers, &self.actor.params, &self.actor_target);
+        }
+        let critic = &self.critic;
+        for q in std::iter::once(&mut self.q).chain(self.twin.iter_mut().map(|t| &mut t.q)) {
+            if q.packs.is_none() {
+                q.packs =
+                    NetPacks::when_bf16(critic.layers().collect::<Vec<_>>(), &q.params, &q.target);
+            }
         }
     }
 
@@ -414,6 +459,12 @@ impl<T: Real> Ddpg<T> {
 
     /// Mutable access to both parameter vectors, for gradient checks: (actor, critic).
     pub fn params_mut(&mut self) -> (&mut [T], &mut [T]) {
+        // The packed copies would no longer match.
+        self.actor_packs = None;
+        self.q.packs = None;
+        if let Some(twin) = &mut self.twin {
+            twin.q.packs = None;
+        }
         (&mut self.actor.params, &mut self.q.params)
     }
 

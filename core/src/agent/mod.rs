@@ -5,6 +5,7 @@ mod config;
 mod critic;
 mod ddpg;
 mod field;
+mod packed;
 
 pub use actor::{actor_net, Actor};
 pub use config::AgentConfig;

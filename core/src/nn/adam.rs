@@ -59,6 +59,22 @@ impl<T: Real> Adam<T> {
     ///
     /// `p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`, as torch.optim.Adam.
     pub fn step(&mut self, params: &mut [T], grads: &[T], target: Option<(&mut [T], f64)>) {
+        let all = [(0..params.len(), ())];
+        self.step_segments(params, grads, target, &all, |_, _, _| {});
+    }
+
+    /// [`step`](Self::step) taking the parameters in `segments` (consecutive ranges covering
+    /// the vector, each with a tag), calling `done(tag, params, target)` after each with the
+    /// whole vectors, that segment's part new: for work on freshly written values while they
+    /// are in cache. The arithmetic of each element is the same as in `step`.
+    pub fn step_segments<S: Clone>(
+        &mut self,
+        params: &mut [T],
+        grads: &[T],
+        mut target: Option<(&mut [T], f64)>,
+        segments: &[(std::ops::Range<usize>, S)],
+        mut done: impl FnMut(S, &[T], Option<&[T]>),
+    ) {
         self.steps += 1;
         let c = self.cfg;
         let t = self.steps as i32;
@@ -68,27 +84,41 @@ impl<T: Real> Adam<T> {
         let (one_b1, one_b2) = (T::of_f64(1.0 - c.beta1), T::of_f64(1.0 - c.beta2));
         let n = params.len();
         assert!(grads.len() == n && self.m.len() == n && self.v.len() == n);
-        let moments = self.m.iter_mut().zip(self.v.iter_mut());
-        let update = |p: &mut T, g: T, (m, v): (&mut T, &mut T)| {
-            *m = b1 * *m + one_b1 * g;
-            *v = b2 * *v + one_b2 * g * g;
-            *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
-        };
-        match target {
-            Some((target, tau)) => {
-                assert_eq!(target.len(), n);
-                let tau = T::of_f64(tau);
-                for (((p, &g), mv), tp) in params.iter_mut().zip(grads).zip(moments).zip(target) {
-                    update(p, g, mv);
-                    *tp += tau * (*p - *tp);
-                }
-            }
-            None => {
-                for ((p, &g), mv) in params.iter_mut().zip(grads).zip(moments) {
-                    update(p, g, mv);
-                }
-            }
+        if let Some((target, _)) = &target {
+            assert_eq!(target.len(), n);
         }
+        let mut next = 0;
+        for (range, tag) in segments {
+            assert_eq!(range.start, next, "segments must cover the vector in order");
+            next = range.end;
+            let r = range.clone();
+            let moments = self.m[r.clone()]
+                .iter_mut()
+                .zip(self.v[r.clone()].iter_mut());
+            let (p, g) = (&mut params[r.clone()], &grads[r.clone()]);
+            let update = |p: &mut T, g: T, (m, v): (&mut T, &mut T)| {
+                *m = b1 * *m + one_b1 * g;
+                *v = b2 * *v + one_b2 * g * g;
+                *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+            };
+            match &mut target {
+                Some((target, tau)) => {
+                    let tau = T::of_f64(*tau);
+                    let tp = &mut target[r];
+                    for (((p, &g), mv), tp) in p.iter_mut().zip(g).zip(moments).zip(tp) {
+                        update(p, g, mv);
+                        *tp += tau * (*p - *tp);
+                    }
+                }
+                None => {
+                    for ((p, &g), mv) in p.iter_mut().zip(g).zip(moments) {
+                        update(p, g, mv);
+                    }
+                }
+            }
+            done(tag.clone(), params, target.as_ref().map(|(t, _)| &t[..]));
+        }
+        assert_eq!(next, n, "segments must cover the vector");
     }
 }
 

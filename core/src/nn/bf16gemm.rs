@@ -396,7 +396,7 @@ impl PackOps for Avx512Pack {
 trait Packable: Clone {
     /// # Safety
     /// The CPU features of `P` must be present.
-    unsafe fn fill<P: PackOps>(&mut self, src: &[f32], rs: usize, cs: usize);
+    unsafe fn fill<P: PackOps>(&mut self, src: &[f32], rs: usize, cs: usize, part: Part);
 
     /// The minimum key of each of tile `t`'s 16 lines (rows of A, columns of B), with its
     /// per-line grain and its tile grain to store into.
@@ -453,24 +453,31 @@ struct GrainSlots<'a> {
     tile: &'a mut i16,
 }
 
+/// Which tiles to (re)pack: blocks of 16 lines (rows of A, columns of B) and K chunks of 32.
+#[derive(Debug, Clone)]
+struct Part {
+    lines: std::ops::Range<usize>,
+    chunks: std::ops::Range<usize>,
+}
+
 /// `fill` with the AVX-512 primitives where the CPU has them, else portable.
-fn fill_dispatch<T: Packable>(p: &mut T, src: &[f32], rs: usize, cs: usize) {
+fn fill_dispatch<T: Packable>(p: &mut T, src: &[f32], rs: usize, cs: usize, part: Part) {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx512f,avx512bw,avx512bf16")]
-        unsafe fn fast<T: Packable>(p: &mut T, src: &[f32], rs: usize, cs: usize) {
-            p.fill::<Avx512Pack>(src, rs, cs)
+        unsafe fn fast<T: Packable>(p: &mut T, src: &[f32], rs: usize, cs: usize, part: Part) {
+            p.fill::<Avx512Pack>(src, rs, cs, part)
         }
         if is_x86_feature_detected!("avx512f")
             && is_x86_feature_detected!("avx512bw")
             && is_x86_feature_detected!("avx512bf16")
         {
             // SAFETY: the CPU has the features `fast` is compiled for.
-            return unsafe { fast(p, src, rs, cs) };
+            return unsafe { fast(p, src, rs, cs, part) };
         }
     }
     // SAFETY: the portable primitives need no CPU feature.
-    unsafe { p.fill::<PortablePack>(src, rs, cs) }
+    unsafe { p.fill::<PortablePack>(src, rs, cs, part) }
 }
 
 /// Panics unless every element (i, j), i < rows, j < cols, at i*rs + j*cs is in `len`.
@@ -529,7 +536,11 @@ impl PackedA {
     /// Re-packs in place from new values (same shape), without allocating.
     pub fn repack(&mut self, a: &[f32], rs: usize, cs: usize) {
         check_operand(self.m, self.k, a.len(), rs, cs);
-        fill_dispatch(self, a, rs, cs)
+        let part = Part {
+            lines: 0..self.mt,
+            chunks: 0..self.kt,
+        };
+        fill_dispatch(self, a, rs, cs, part)
     }
 
     /// Number of rows M.
@@ -571,11 +582,11 @@ impl Packable for PackedA {
     }
 
     #[inline(always)]
-    unsafe fn fill<P: PackOps>(&mut self, a: &[f32], rs: usize, cs: usize) {
+    unsafe fn fill<P: PackOps>(&mut self, a: &[f32], rs: usize, cs: usize, part: Part) {
         let kt = self.kt;
-        for i in 0..self.mt {
+        for i in part.lines {
             let rows = (self.m - i * 16).min(16);
-            for q in 0..kt {
+            for q in part.chunks.clone() {
                 let ks = (self.k - q * 32).min(32);
                 let base = i * 16 * rs + q * 32 * cs;
                 let tile = &mut self.tiles[i * kt + q].0;
@@ -652,7 +663,37 @@ impl PackedB {
     /// Re-packs in place from new values (same shape), without allocating.
     pub fn repack(&mut self, b: &[f32], rs: usize, cs: usize) {
         check_operand(self.k, self.n, b.len(), rs, cs);
-        fill_dispatch(self, b, rs, cs)
+        let part = Part {
+            lines: 0..self.nt,
+            chunks: 0..self.kt,
+        };
+        fill_dispatch(self, b, rs, cs, part)
+    }
+
+    /// Re-packs only the tiles of rows `k` of B (whole K chunks: `k.start` a multiple of
+    /// 32, `k.end` one too or K), from new values in the same layout as before.
+    pub fn repack_rows(&mut self, b: &[f32], rs: usize, cs: usize, k: std::ops::Range<usize>) {
+        let whole = |i: usize| i.is_multiple_of(32) || i == self.k;
+        assert!(k.start.is_multiple_of(32) && whole(k.end) && k.end <= self.k);
+        check_operand(self.k, self.n, b.len(), rs, cs);
+        let part = Part {
+            lines: 0..self.nt,
+            chunks: k.start / 32..k.end.div_ceil(32),
+        };
+        fill_dispatch(self, b, rs, cs, part)
+    }
+
+    /// Re-packs only the tiles of columns `n` of B (whole blocks of 16: `n.start` a multiple
+    /// of 16, `n.end` one too or N), from new values in the same layout as before.
+    pub fn repack_columns(&mut self, b: &[f32], rs: usize, cs: usize, n: std::ops::Range<usize>) {
+        let whole = |j: usize| j.is_multiple_of(16) || j == self.n;
+        assert!(n.start.is_multiple_of(16) && whole(n.end) && n.end <= self.n);
+        check_operand(self.k, self.n, b.len(), rs, cs);
+        let part = Part {
+            lines: n.start / 16..n.end.div_ceil(16),
+            chunks: 0..self.kt,
+        };
+        fill_dispatch(self, b, rs, cs, part)
     }
 
     /// Inner dimension K.
@@ -694,11 +735,11 @@ impl Packable for PackedB {
     }
 
     #[inline(always)]
-    unsafe fn fill<P: PackOps>(&mut self, b: &[f32], rs: usize, cs: usize) {
+    unsafe fn fill<P: PackOps>(&mut self, b: &[f32], rs: usize, cs: usize, part: Part) {
         let kt = self.kt;
-        for j in 0..self.nt {
+        for j in part.lines {
             let cols = (self.n - j * 16).min(16);
-            for q in 0..kt {
+            for q in part.chunks.clone() {
                 let ks = (self.k - q * 32).min(32);
                 let base = q * 32 * rs + j * 16 * cs;
                 let tile = &mut self.tiles[j * kt + q].0;
@@ -1632,6 +1673,46 @@ mod tests {
         x.iter().zip(y).all(|(s, t)| s.0 == t.0)
     }
 
+    /// Re-packing some K chunks or some column blocks of B from changed values gives the
+    /// tiles and grain that packing the changed matrix whole gives.
+    #[test]
+    fn partial_repacks_equal_whole_packs() {
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        for case in 0..80 {
+            let (k, n) = (1 + rng.next() as usize % 100, 1 + rng.next() as usize % 100);
+            let (rs, cs) = if case % 2 == 0 { (n, 1) } else { (1, k) };
+            let mut b = PackedB::pack(k, n, &rng.matrix(k * n), rs, cs);
+            b.with_grain = true;
+            let mut new = rng.matrix(k * n);
+            b.repack(&new, rs, cs);
+            if case % 4 < 2 {
+                let q = rng.next() as usize % k.div_ceil(32);
+                let rows = 32 * q..(32 * q + 32).min(k);
+                for kk in rows.clone() {
+                    (0..n).for_each(|j| new[kk * rs + j * cs] = rng.value());
+                }
+                b.repack_rows(&new, rs, cs, rows);
+            } else {
+                let block = rng.next() as usize % n.div_ceil(16);
+                let columns = 16 * block..(16 * block + 16).min(n);
+                for kk in 0..k {
+                    columns
+                        .clone()
+                        .for_each(|j| new[kk * rs + j * cs] = rng.value());
+                }
+                b.repack_columns(&new, rs, cs, columns);
+            }
+            let mut whole = PackedB::pack(k, n, &new, rs, cs);
+            whole.with_grain = true;
+            whole.repack(&new, rs, cs);
+            assert!(same_tiles(&b.tiles, &whole.tiles), "tiles, case {case}");
+            assert!(
+                b.grain == whole.grain && b.tile_grain == whole.tile_grain,
+                "grain, case {case}"
+            );
+        }
+    }
+
     #[test]
     fn pack_variants_agree() {
         if !(is_x86_feature_detected!("avx512f")
@@ -1659,9 +1740,17 @@ mod tests {
                 (a.tiles.clone(), a.grain.clone()),
                 (b.tiles.clone(), b.grain.clone()),
             );
+            let part_a = Part {
+                lines: 0..a.mt,
+                chunks: 0..a.kt,
+            };
+            let part_b = Part {
+                lines: 0..b.nt,
+                chunks: 0..b.kt,
+            };
             unsafe {
-                a.fill::<PortablePack>(&src, rs, cs);
-                b.fill::<PortablePack>(&src, rs, cs);
+                a.fill::<PortablePack>(&src, rs, cs, part_a);
+                b.fill::<PortablePack>(&src, rs, cs, part_b);
             }
             assert!(
                 same_tiles(&a_fast.0, &a.tiles) && a_fast.1 == a.grain,

@@ -10,9 +10,12 @@ mod dense;
 mod mlp;
 mod precision;
 mod real;
+mod small_gemm;
+mod weight_packs;
 
 pub use adam::{Adam, AdamConfig};
 pub use dense::{Activation, Dense};
 pub use mlp::{Mlp, MlpBuffers};
 pub use precision::{Precision, PrecisionGuard};
 pub use real::Real;
+pub use weight_packs::{products_using_packs, PackScope, WeightPacks};

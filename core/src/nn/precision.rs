@@ -10,6 +10,7 @@ use std::collections::HashMap;
 use serde::{Deserialize, Serialize};
 
 use super::bf16gemm::{gemm_bf16, PackedA, PackedB};
+use super::weight_packs::with_pack;
 
 /// How the large matrix products are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -139,8 +140,16 @@ pub(crate) unsafe fn try_bf16(
             )
         });
         pa.repack(sa, rsa as usize, csa as usize);
-        pb.repack(sb, rsb as usize, csb as usize);
-        gemm_bf16(pa, pb, sc, rsc as usize, csc as usize, beta == 1.0);
+        let accumulate = beta == 1.0;
+        let (rsc, csc) = (rsc as usize, csc as usize);
+        let b_layout = (k, n, rsb as usize, csb as usize);
+        let prepacked = with_pack(b, b_layout, |pb| {
+            gemm_bf16(pa, pb, sc, rsc, csc, accumulate)
+        });
+        if prepacked.is_none() {
+            pb.repack(sb, rsb as usize, csb as usize);
+            gemm_bf16(pa, pb, sc, rsc, csc, accumulate);
+        }
     });
     true
 }

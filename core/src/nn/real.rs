@@ -8,6 +8,8 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     fn of_f64(v: f64) -> Self;
     /// Converts to f64.
     fn as_f64(self) -> f64;
+    /// The slice as f32 values if `Self` is f32 (the bf16 products' packed weights are f32's).
+    fn f32_slice(x: &[Self]) -> Option<&[f32]>;
     /// `C = alpha A B + beta C` with matrixmultiply's kernels (`A` is m x k, `B` k x n, `C`
     /// m x n; strides in elements, any layout).
     ///
@@ -40,6 +42,9 @@ impl Real for f32 {
     fn as_f64(self) -> f64 {
         self as f64
     }
+    fn f32_slice(x: &[Self]) -> Option<&[f32]> {
+        Some(x)
+    }
     unsafe fn gemm_raw(
         m: usize,
         k: usize,
@@ -71,7 +76,22 @@ impl Real for f32 {
                 c,
                 (rsc, csc),
             );
-            if !bf16 {
+            let small = || {
+                super::small_gemm::try_small(
+                    m,
+                    k,
+                    n,
+                    alpha,
+                    a,
+                    (rsa, csa),
+                    b,
+                    (rsb, csb),
+                    beta,
+                    c,
+                    (rsc, csc),
+                )
+            };
+            if !bf16 && !small() {
                 matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
             }
         }
@@ -84,6 +104,9 @@ impl Real for f64 {
     }
     fn as_f64(self) -> f64 {
         self
+    }
+    fn f32_slice(_: &[Self]) -> Option<&[f32]> {
+        None
     }
     unsafe fn gemm_raw(
         m: usize,
