@@ -3,6 +3,8 @@
 //! re-derives a record; the ignore rules keep records in and heavy files out; a records-only
 //! copy of a sweep reports the same tables.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -34,16 +36,7 @@ episodes = 3
 p = [0.0, 0.5]
 "#;
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_auvtrack")
-}
-
-fn spec_file(text: &str) -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("tiny.toml");
-    std::fs::write(&spec, text).unwrap();
-    (dir, spec)
-}
+use common::{bin, spec_file, stderr};
 
 fn command(args: &[&str]) -> Command {
     let mut c = Command::new(bin());
@@ -51,21 +44,8 @@ fn command(args: &[&str]) -> Command {
     c
 }
 
-fn run_args<'a>(spec: &'a Path, results: &'a Path) -> Vec<&'a str> {
-    vec![
-        "run",
-        spec.to_str().unwrap(),
-        "--results",
-        results.to_str().unwrap(),
-        "--jobs",
-        "1",
-    ]
-}
-
 fn sweep(spec: &Path, results: &Path, extra: &[&str]) -> Output {
-    let mut args = run_args(spec, results);
-    args.extend_from_slice(extra);
-    command(&args).output().unwrap()
+    common::run(spec, results, "1", extra)
 }
 
 /// Every file under `dir` (relative path, bytes), sorted.
@@ -97,17 +77,7 @@ fn assert_same_tree(a: &Path, b: &Path) {
 }
 
 fn run_dirs(results: &Path) -> Vec<PathBuf> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(results.join("tiny"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.is_dir())
-        .collect();
-    dirs.sort();
-    dirs
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).to_string()
+    common::run_dirs(&results.join("tiny"))
 }
 
 /// A small deterministic generator for the kill moments.
@@ -136,7 +106,7 @@ fn sigkill_at_20_moments_then_resume_equals_an_uninterrupted_run_file_for_file()
     let mut rng = Lcg(20);
     let mut kills = 0;
     for _ in 0..20 {
-        let mut child = command(&run_args(&spec, &killed))
+        let mut child = common::run_command(&spec, &killed, "1", &[])
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
@@ -161,7 +131,7 @@ fn stop_with_then_resume(signal: i32) {
     let (clean, stopped) = (dir.path().join("clean"), dir.path().join("stopped"));
     assert!(sweep(&spec, &clean, &[]).status.success());
 
-    let child = command(&run_args(&spec, &stopped))
+    let child = common::run_command(&spec, &stopped, "1", &[])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();

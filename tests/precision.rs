@@ -2,8 +2,9 @@
 //! run gives the same bytes whatever the worker count and whether AMX or the portable
 //! fallback ran.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const SPEC: &str = r#"
 [experiment]
@@ -104,30 +105,18 @@ fn sweep(spec: &str, results: &Path, jobs: &str, no_amx: bool) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("tiny.toml");
     std::fs::write(&file, spec).unwrap();
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_auvtrack"));
-    cmd.args(["run", file.to_str().unwrap(), "--results"])
-        .arg(results)
-        .args(["--jobs", jobs]);
+    let mut cmd = common::run_command(&file, results, jobs, &[]);
     if no_amx {
         cmd.env("AUVTRACK_NO_AMX", "1");
     }
     let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", common::stderr(&out));
     results.join("tiny")
 }
 
 fn runs(exp: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(exp)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.join("DONE").exists())
-        .collect();
-    v.sort();
-    v
+    let done = |p: &PathBuf| p.join("DONE").exists();
+    common::run_dirs(exp).into_iter().filter(done).collect()
 }
 
 /// Runs `spec` (one seed) and compares its files with `want`, saying `what` made those.

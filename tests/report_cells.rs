@@ -2,9 +2,12 @@
 //! within it, numbers equal to an independent computation from the runs' episodes.parquet;
 //! and `auvtrack train`'s summary uses the same definitions as the report.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::bin;
 use polars::prelude::*;
 
 /// Two values of an extra grid axis (agent.tau) x two variants x 2 seeds: 4 cells of 2 runs.
@@ -38,10 +41,6 @@ name = "plain"
 name = "noisy"
 "agent.exploration_std" = 0.3
 "#;
-
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_auvtrack")
-}
 
 fn sweep(dir: &Path) -> PathBuf {
     let spec = dir.join("cells.toml");

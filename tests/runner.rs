@@ -1,6 +1,8 @@
 //! The runner: byte-identical results whatever the worker count, and a kill -9 mid-sweep
 //! followed by a rerun ends with the same files as an uninterrupted sweep.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -42,9 +44,7 @@ const DETERMINISTIC: [&str; 7] = [
     "DONE",
 ];
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_auvtrack")
-}
+use common::{bin, spec_file as tiny_spec};
 
 /// Runs `auvtrack COMMAND SPEC --results RESULTS ARGS...` and returns its output.
 fn auvtrack(command: &str, spec: &Path, results: &Path, args: &[&str]) -> std::process::Output {
@@ -60,54 +60,20 @@ fn auvtrack(command: &str, spec: &Path, results: &Path, args: &[&str]) -> std::p
         .unwrap()
 }
 
-/// A temporary directory holding `tiny.toml` with `text`.
-fn tiny_spec(text: &str) -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("tiny.toml");
-    std::fs::write(&spec, text).unwrap();
-    (dir, spec)
-}
-
 /// Starts `auvtrack run SPEC --results RESULTS --jobs JOBS` in the background.
 fn spawn_sweep(spec: &Path, results: &Path, jobs: &str, stderr: Stdio) -> std::process::Child {
-    Command::new(bin())
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            results.to_str().unwrap(),
-            "--jobs",
-            jobs,
-        ])
+    common::run_command(spec, results, jobs, &[])
         .stderr(stderr)
         .spawn()
         .unwrap()
 }
 
 fn sweep(spec: &Path, results: &Path, jobs: usize) {
-    let status = Command::new(bin())
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            results.to_str().unwrap(),
-            "--jobs",
-            &jobs.to_string(),
-        ])
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    common::run_ok(spec, results, &jobs.to_string());
 }
 
 fn run_dirs(results: &Path) -> Vec<PathBuf> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(results.join("tiny"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.is_dir())
-        .collect();
-    dirs.sort();
-    dirs
+    common::run_dirs(&results.join("tiny"))
 }
 
 fn assert_same_results(a: &Path, b: &Path) {

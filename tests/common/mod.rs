@@ -1,0 +1,59 @@
+//! What the integration tests share: the binary under test, a spec file in a temporary
+//! directory, a sweep run, and the run directories of an experiment.
+#![allow(dead_code)] // each test crate uses its own part
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `auvtrack` binary under test.
+pub fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_auvtrack")
+}
+
+/// A temporary directory holding `tiny.toml` with `text`.
+pub fn spec_file(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("tiny.toml");
+    std::fs::write(&spec, text).unwrap();
+    (dir, spec)
+}
+
+/// The command `auvtrack run SPEC --results RESULTS --jobs JOBS EXTRA...`.
+pub fn run_command(spec: &Path, results: &Path, jobs: &str, extra: &[&str]) -> Command {
+    let mut c = Command::new(bin());
+    c.arg("run")
+        .arg(spec)
+        .arg("--results")
+        .arg(results)
+        .args(["--jobs", jobs])
+        .args(extra);
+    c
+}
+
+/// Runs a sweep to its end and returns its output.
+pub fn run(spec: &Path, results: &Path, jobs: &str, extra: &[&str]) -> Output {
+    run_command(spec, results, jobs, extra).output().unwrap()
+}
+
+/// [`run`], asserting success (showing stderr otherwise).
+pub fn run_ok(spec: &Path, results: &Path, jobs: &str) -> Output {
+    let out = run(spec, results, jobs, &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    out
+}
+
+/// The run directories of the experiment directory `exp`, sorted.
+pub fn run_dirs(exp: &Path) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(exp)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    dirs
+}
+
+/// A process's stderr as text.
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
