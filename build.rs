@@ -20,6 +20,7 @@ fn main() {
             "--untracked-files=no",
             "--",
             "src",
+            "core",
             "Cargo.toml",
             "Cargo.lock",
             "build.rs",
@@ -32,7 +33,8 @@ fn main() {
         println!("cargo:rerun-if-changed={dir}/HEAD");
         println!("cargo:rerun-if-changed={dir}/refs/heads");
     }
-    for path in ["build.rs", "src", "Cargo.toml", "Cargo.lock"] {
+    // The core crate is compiled into the binary too: its sources name the code as much.
+    for path in ["build.rs", "src", "core", "Cargo.toml", "Cargo.lock"] {
         println!("cargo:rerun-if-changed={path}");
     }
 }
