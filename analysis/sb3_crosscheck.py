@@ -3,10 +3,12 @@ auvtrack trains on (auvtrack/REMUSTracking-v0, the Rust crate behind the binding
 learner settings, beside auvtrack's own DDPG on the same protocol.
 
     pip install ./python && pip install -r python/requirements-test.txt
-    .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck [--seeds 3] [--episodes 2000] [--algos td3 ddpg]
+    .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --algos td3 &   # one core each
+    .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --algos ddpg &
     target/release/auvtrack report results/sb3-crosscheck
 
-Protocol (SPEC §2, as auvtrack's runs): p = 0; actor 7-256-256-2 tanh; learning rates 5e-4;
+Protocol: the precision study's (experiments/precision.toml: 1500 episodes, whose f32 DDPG runs
+are auvtrack's side of the comparison), SPEC §2 otherwise: p = 0; actor 7-256-256-2 tanh; learning rates 5e-4;
 batch 64; buffer 100 000; gamma 0.99; tau 0.01; Gaussian exploration N(0, 0.1^2); learning
 starts when the buffer is full (100 000 steps); one update per step; rewards scaled by 0.01
 for the learner; the kappa ramp of the reward over the first 200 episodes. One difference SB3
@@ -30,6 +32,7 @@ import pathlib
 import gymnasium as gym
 import numpy as np
 import polars as pl
+import torch
 from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
@@ -133,9 +136,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("out", type=pathlib.Path)
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--episodes", type=int, default=2000)
+    ap.add_argument("--episodes", type=int, default=1500)
+    ap.add_argument("--threads", type=int, default=1, help="PyTorch threads of this process")
     ap.add_argument("--algos", nargs="+", default=["td3", "ddpg"], choices=["td3", "ddpg"])
     args = ap.parse_args()
+    torch.set_num_threads(args.threads)
     for algo in args.algos:
         for seed in range(args.seeds):
             if (args.out / f"sb3-{algo}-{seed}" / "DONE").exists():
