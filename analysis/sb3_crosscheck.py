@@ -5,7 +5,8 @@ learner settings, beside auvtrack's own DDPG on the same protocol.
     pip install ./python && pip install -r python/requirements-test.txt
     .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --algos td3 &   # one core each
     .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --algos ddpg &
-    target/release/auvtrack report results/sb3-crosscheck
+    target/release/auvtrack report results/sb3-crosscheck --set report.late_from=0.667
+    .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --summary results/precision
 
 Protocol: the precision study's (experiments/precision.toml: 1500 episodes, whose f32 DDPG runs
 are auvtrack's side of the comparison), SPEC §2 otherwise: p = 0; actor 7-256-256-2 tanh; learning rates 5e-4;
@@ -132,6 +133,45 @@ def write_record(out: pathlib.Path, algo: str, seed: int, episodes: int, rows: l
     (d / "DONE").write_text(json.dumps(done, indent=2))
 
 
+def summary(out: pathlib.Path, ours: pathlib.Path) -> str:
+    """The cross-check table: per learner, the report's per-run metrics (runs.csv of both
+    reports: the same definitions for the peer's runs and auvtrack's) and the deterministic
+    evaluation's steady-state error at p = 0 (SPEC §3: mean |y|, |z| over the last 50 samples)."""
+    def offsets(run: pathlib.Path) -> tuple[float, float]:
+        if (run / "eval.json").exists():
+            e = json.loads((run / "eval.json").read_text())
+            return e["steady_state_error_y"], e["steady_state_error_z"]
+        e = pl.read_parquet(run / "eval.parquet").filter(pl.col("p") == 0.0)
+        return e["steady_state_error_y"].mean(), e["steady_state_error_z"].mean()
+
+    peer = pl.read_csv(out / "runs.csv").with_columns(pl.col("variant").alias("learner"))
+    own = (
+        pl.read_csv(ours / "runs.csv")
+        .filter((pl.col("algorithm") == "ddpg") & (pl.col("agent.precision") == "f32"))
+        .with_columns(pl.lit("auvtrack ddpg").alias("learner"))
+    )
+    lines = [
+        "| learner | runs | reached -40 | episodes to -40 (median of those reaching it) "
+        "| late median R_f, median [min, max] | late collapses | steady-state mean abs y, z (m) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for frame, root in [(peer, out), (own, ours)]:
+        for learner in frame["learner"].unique(maintain_order=True):
+            g = frame.filter(pl.col("learner") == learner).sort("seed")
+            reached = g["episodes_to_threshold"].drop_nulls()
+            late = g["late_median"]
+            ys, zs = zip(*(offsets(root / r) for r in g["run"]))
+            lines.append(
+                f"| {learner} | {g.height} (seeds {', '.join(map(str, g['seed']))}) "
+                f"| {reached.len()}/{g.height} "
+                f"| {reached.median() if reached.len() else 'never'} "
+                f"| {late.median():.1f} [{late.min():.1f}, {late.max():.1f}] "
+                f"| {int(g['late_collapse'].sum())}/{g.height} "
+                f"| {np.mean(ys):.3f}, {np.mean(zs):.3f} |"
+            )
+    return "\n".join(lines)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("out", type=pathlib.Path)
@@ -139,7 +179,12 @@ def main():
     ap.add_argument("--episodes", type=int, default=1500)
     ap.add_argument("--threads", type=int, default=1, help="PyTorch threads of this process")
     ap.add_argument("--algos", nargs="+", default=["td3", "ddpg"], choices=["td3", "ddpg"])
+    ap.add_argument("--summary", type=pathlib.Path, metavar="OURS",
+                    help="print the cross-check table against auvtrack's reported runs in OURS")
     args = ap.parse_args()
+    if args.summary:
+        print(summary(args.out, args.summary))
+        return
     torch.set_num_threads(args.threads)
     for algo in args.algos:
         for seed in range(args.seeds):
