@@ -662,11 +662,16 @@ impl PackedB {
 
     /// Re-packs in place from new values (same shape), without allocating.
     pub fn repack(&mut self, b: &[f32], rs: usize, cs: usize) {
-        check_operand(self.k, self.n, b.len(), rs, cs);
         let part = Part {
             lines: 0..self.nt,
             chunks: 0..self.kt,
         };
+        self.repack_part(b, rs, cs, part)
+    }
+
+    /// Re-packs the tiles of `part` from `b` (checked to hold the whole operand).
+    fn repack_part(&mut self, b: &[f32], rs: usize, cs: usize, part: Part) {
+        check_operand(self.k, self.n, b.len(), rs, cs);
         fill_dispatch(self, b, rs, cs, part)
     }
 
@@ -675,12 +680,11 @@ impl PackedB {
     pub fn repack_rows(&mut self, b: &[f32], rs: usize, cs: usize, k: std::ops::Range<usize>) {
         let whole = |i: usize| i.is_multiple_of(32) || i == self.k;
         assert!(k.start.is_multiple_of(32) && whole(k.end) && k.end <= self.k);
-        check_operand(self.k, self.n, b.len(), rs, cs);
         let part = Part {
             lines: 0..self.nt,
             chunks: k.start / 32..k.end.div_ceil(32),
         };
-        fill_dispatch(self, b, rs, cs, part)
+        self.repack_part(b, rs, cs, part)
     }
 
     /// Re-packs only the tiles of columns `n` of B (whole blocks of 16: `n.start` a multiple
@@ -688,12 +692,11 @@ impl PackedB {
     pub fn repack_columns(&mut self, b: &[f32], rs: usize, cs: usize, n: std::ops::Range<usize>) {
         let whole = |j: usize| j.is_multiple_of(16) || j == self.n;
         assert!(n.start.is_multiple_of(16) && whole(n.end) && n.end <= self.n);
-        check_operand(self.k, self.n, b.len(), rs, cs);
         let part = Part {
             lines: n.start / 16..n.end.div_ceil(16),
             chunks: 0..self.kt,
         };
-        fill_dispatch(self, b, rs, cs, part)
+        self.repack_part(b, rs, cs, part)
     }
 
     /// Inner dimension K.
