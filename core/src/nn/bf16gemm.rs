@@ -197,7 +197,8 @@ fn with_run<const L: usize, R>(
     f(&out)
 }
 
-type Pairs = [[u32; 16]; 16];
+/// A 16 x 16 block of dwords (bf16 pairs, or f32 bits).
+pub(crate) type Pairs = [[u32; 16]; 16];
 
 /// Packing primitives, portable or AVX-512 (identical results). A source run
 /// is either 32 consecutive k of one row of A / column of B, or 16 rows of A /
@@ -267,7 +268,7 @@ impl PackOps for PortablePack {
 struct Avx512Pack;
 
 #[cfg(target_arch = "x86_64")]
-mod avx512_pack {
+pub(crate) mod avx512_pack {
     use super::Pairs;
     use std::arch::x86_64::*;
 
@@ -289,8 +290,11 @@ mod avx512_pack {
     }
 
     /// 16x16 dword transpose: 32-, 64-bit unpacks, then two 128-bit lane shuffles.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F.
     #[inline(always)]
-    pub unsafe fn transpose(t: &Pairs, out: &mut Pairs) {
+    pub(crate) unsafe fn transpose(t: &Pairs, out: &mut Pairs) {
         let r: [__m512i; 16] = std::array::from_fn(|i| load(&t[i]));
         let mut a = [_mm512_setzero_si512(); 16];
         for i in 0..8 {

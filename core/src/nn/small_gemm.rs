@@ -20,13 +20,16 @@ const MAX_K: usize = 256;
 const MAX_COPIED_K: usize = 8;
 
 thread_local! {
-    static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// A copied or transposed A, and a staged C.
+    static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
 /// `C = A B + beta C` for products with a small size, with alpha 1 and beta 0 or 1; returns
 /// false (touching nothing) when the caller must use a general GEMM. A product is taken when,
-/// after transposing it if that makes C's columns contiguous, C has at least 16 contiguous
-/// rows, either K < 32 or N < 16, and A's columns are contiguous (or K <= 8, copied).
+/// in one of its two orientations (C or C^T = B^T A^T), C has at least 16 rows, either K < 32
+/// or N < 16, and A's columns or rows are contiguous (or K <= 8). A with contiguous rows (the
+/// heads' forward: 64 samples of 256 features times one or two weight rows) is transposed into
+/// a scratch first, and a C whose columns are not contiguous is computed in a scratch.
 ///
 /// # Safety
 /// As [`super::Real::gemm_raw`].
@@ -60,21 +63,31 @@ pub(crate) unsafe fn try_small(
             beta,
             c,
             (rsc, csc),
-        ) || (csc == 1
-            && try_small_oriented(
-                n,
-                k,
-                m,
-                alpha,
-                b,
-                (csb, rsb),
-                a,
-                (csa, rsa),
-                beta,
-                c,
-                (csc, rsc),
-            ))
+        ) || try_small_oriented(
+            n,
+            k,
+            m,
+            alpha,
+            b,
+            (csb, rsb),
+            a,
+            (csa, rsa),
+            beta,
+            c,
+            (csc, rsc),
+        )
     }
+}
+
+/// How a product's A reaches the kernel, whose columns must be contiguous.
+#[derive(Clone, Copy, PartialEq)]
+enum ALayout {
+    /// Contiguous columns, read in place.
+    Columns,
+    /// Contiguous rows, transposed into a scratch.
+    Rows,
+    /// Any other layout with K <= `MAX_COPIED_K`, copied element by element.
+    Copied,
 }
 
 /// [`try_small`] in the given orientation only.
@@ -96,47 +109,137 @@ unsafe fn try_small_oriented(
     (rsc, csc): (isize, isize),
 ) -> bool {
     let small = k < 32 || n < 16;
-    let contiguous_a = rsa == 1 && (k == 1 || csa >= m as isize);
+    let a_layout = if rsa == 1 && (k == 1 || csa >= m as isize) {
+        Some(ALayout::Columns)
+    } else if csa == 1 && rsa >= k as isize {
+        Some(ALayout::Rows)
+    } else if k <= MAX_COPIED_K {
+        Some(ALayout::Copied)
+    } else {
+        None
+    };
+    let c_in_place = rsc == 1 && (n == 1 || csc >= m as isize);
+    // A staged C is copied in and out: worth it only for few columns.
+    let c_staged = !c_in_place && n < 16 && rsc > 0 && (n == 1 || csc > 0);
     if alpha != 1.0
         || !(beta == 0.0 || beta == 1.0)
-        || rsc != 1
-        || (n > 1 && csc < m as isize)
+        || !(c_in_place || c_staged)
         || m < 16
         || k == 0
         || n == 0
         || k > MAX_K
         || !small
-        || !(contiguous_a || k <= MAX_COPIED_K)
+        || a_layout.is_none()
         || [rsa, csa, rsb, csb].iter().any(|&s| s < 0)
     {
         return false;
     }
     let accumulate = beta == 1.0;
     SCRATCH.with(|scratch| {
-        let mut scratch = scratch.borrow_mut();
-        let (a_cols, lda): (&[f32], usize) = if contiguous_a {
-            let len = (k - 1) * csa as usize + m;
-            // SAFETY: A's k columns of m contiguous elements lie in these elements.
-            (unsafe { std::slice::from_raw_parts(a, len) }, csa as usize)
-        } else {
-            scratch.clear();
-            for kk in 0..k {
-                for i in 0..m {
-                    // SAFETY: element (i, kk) of the caller's A.
-                    scratch.push(unsafe { *a.offset(i as isize * rsa + kk as isize * csa) });
-                }
+        let (scratch_a, scratch_c) = &mut *scratch.borrow_mut();
+        let (a_cols, lda): (&[f32], usize) = match a_layout {
+            Some(ALayout::Columns) => {
+                let len = (k - 1) * csa as usize + m;
+                // SAFETY: A's k columns of m contiguous elements lie in these elements.
+                (unsafe { std::slice::from_raw_parts(a, len) }, csa as usize)
             }
-            (&scratch[..], m)
+            Some(ALayout::Rows) => {
+                let len = (m - 1) * rsa as usize + k;
+                // SAFETY: A's m rows of k contiguous elements lie in these elements.
+                let rows = unsafe { std::slice::from_raw_parts(a, len) };
+                transpose_rows(rows, rsa as usize, m, k, scratch_a);
+                (&scratch_a[..], m)
+            }
+            _ => {
+                scratch_a.clear();
+                for kk in 0..k {
+                    for i in 0..m {
+                        // SAFETY: element (i, kk) of the caller's A.
+                        scratch_a.push(unsafe { *a.offset(i as isize * rsa + kk as isize * csa) });
+                    }
+                }
+                (&scratch_a[..], m)
+            }
         };
-        let c_len = (n - 1) * csc as usize + m;
-        // SAFETY: C's n columns of m contiguous elements, not overlapping A or B.
-        let c = unsafe { std::slice::from_raw_parts_mut(c, c_len) };
-        let ldc = csc as usize;
         // SAFETY: element (kk, j) of the caller's B.
         let b_at = |kk: usize, j: usize| unsafe { *b.offset(kk as isize * rsb + j as isize * csb) };
-        product(a_cols, lda, k, b_at, c, (m, n, ldc), accumulate);
+        if c_in_place {
+            let c_len = (n - 1) * csc as usize + m;
+            // SAFETY: C's n columns of m contiguous elements, not overlapping A or B.
+            let c = unsafe { std::slice::from_raw_parts_mut(c, c_len) };
+            product(a_cols, lda, k, b_at, c, (m, n, csc as usize), accumulate);
+        } else {
+            // SAFETY (both closures): element (i, j) of the caller's C, which nothing else
+            // accesses meanwhile.
+            let at = |i: usize, j: usize| unsafe { c.offset(i as isize * rsc + j as isize * csc) };
+            scratch_c.clear();
+            scratch_c.resize(m * n, 0.0);
+            if accumulate {
+                for (idx, v) in scratch_c.iter_mut().enumerate() {
+                    *v = unsafe { *at(idx % m, idx / m) };
+                }
+            }
+            product(a_cols, lda, k, b_at, scratch_c, (m, n, m), accumulate);
+            for (idx, &v) in scratch_c.iter().enumerate() {
+                unsafe { *at(idx % m, idx / m) = v };
+            }
+        }
     });
     true
+}
+
+/// Writes the `m x k` matrix whose row i is `rows[i * stride..][..k]` into `out` column-major
+/// (column kk at `out[kk * m..]`).
+fn transpose_rows(rows: &[f32], stride: usize, m: usize, k: usize, out: &mut Vec<f32>) {
+    out.clear();
+    out.resize(m * k, 0.0);
+    let (mut i0, mut k0) = (0, 0);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F.
+        unsafe { transpose_blocks_avx512(rows, stride, m, k, out) };
+        (i0, k0) = (m / 16 * 16, k / 16 * 16);
+    }
+    // What the 16 x 16 blocks left: the last rows (every column) and the last columns.
+    for i in 0..m {
+        let from = if i < i0 { k0 } else { 0 };
+        for kk in from..k {
+            out[kk * m + i] = rows[i * stride + kk];
+        }
+    }
+}
+
+/// The whole 16 x 16 blocks of [`transpose_rows`].
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn transpose_blocks_avx512(
+    rows: &[f32],
+    stride: usize,
+    m: usize,
+    k: usize,
+    out: &mut [f32],
+) {
+    use super::bf16gemm::{avx512_pack, Pairs};
+    let (mut block, mut t): (Pairs, Pairs) = ([[0; 16]; 16], [[0; 16]; 16]);
+    for i0 in (0..m / 16 * 16).step_by(16) {
+        for k0 in (0..k / 16 * 16).step_by(16) {
+            for (r, line) in block.iter_mut().enumerate() {
+                let src = &rows[(i0 + r) * stride + k0..][..16];
+                line.iter_mut().zip(src).for_each(|(d, s)| *d = s.to_bits());
+            }
+            // SAFETY: the CPU has AVX-512F.
+            unsafe { avx512_pack::transpose(&block, &mut t) };
+            for (kk, line) in t.iter().enumerate() {
+                let dst = &mut out[(k0 + kk) * m + i0..][..16];
+                dst.iter_mut()
+                    .zip(line)
+                    .for_each(|(d, &s)| *d = f32::from_bits(s));
+            }
+        }
+    }
 }
 
 /// `C = A B (+ C)`: C is `m x n` with column j at `c[j * ldc..]`, A's column kk at
@@ -418,7 +521,9 @@ mod tests {
     }
 
     /// The layers' small shapes are all taken: the K = 7 input layer forward, its weight
-    /// gradient (N = 7) and the 256 -> 1 head's weight and input gradients.
+    /// gradient (N = 7), the 256 -> 1 head's weight and input gradients, both heads' forward
+    /// (A with contiguous rows once transposed) and the 256 -> 2 head's weight gradient (a
+    /// staged C).
     #[test]
     fn the_layers_small_shapes_are_taken() {
         let (a, b) = (vec![0.5f32; 256 * 64], vec![0.25f32; 256 * 64]);
@@ -430,6 +535,9 @@ mod tests {
             (1, 64, 256, (1, 1), (256, 1), (1, 1)),
             (256, 1, 64, (1, 1), (1, 1), (1, 256)),
             (256, 2, 64, (2, 1), (1, 2), (1, 256)),
+            (1, 256, 64, (1, 1), (1, 256), (1, 1)),
+            (2, 256, 64, (1, 2), (1, 256), (1, 2)),
+            (2, 64, 256, (1, 2), (256, 1), (1, 2)),
         ];
         for (m, k, n, sa, sb, sc) in shapes {
             // SAFETY: every operand fits in 256 x 64 elements.
