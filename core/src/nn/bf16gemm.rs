@@ -744,10 +744,33 @@ impl Packable for PackedB {
     #[inline(always)]
     unsafe fn fill<P: PackOps>(&mut self, b: &[f32], rs: usize, cs: usize, part: Part) {
         let kt = self.kt;
-        for j in part.lines {
-            let cols = (self.n - j * 16).min(16);
-            for q in part.chunks.clone() {
-                let ks = (self.k - q * 32).min(32);
+        for q in part.chunks {
+            let ks = (self.k - q * 32).min(32);
+            let mut lines = part.lines.clone();
+            // Rows of B contiguous and whole tiles: read two rows (k, k + 1) straight along
+            // for every tile of the chunk at once (the forward packs of W^T, refreshed a chunk
+            // at a time by the optimiser): one stream per row instead of 16 lines per tile.
+            if cs == 1 && ks == 32 {
+                let full = lines.start..lines.end.min(self.n / 16);
+                for p in 0..16 {
+                    let even = &b[(q * 32 + 2 * p) * rs..];
+                    let odd = &b[(q * 32 + 2 * p + 1) * rs..];
+                    for j in full.clone() {
+                        let (e, o) = (&even[j * 16..][..16], &odd[j * 16..][..16]);
+                        let row = &mut self.tiles[j * kt + q].0[p];
+                        // SAFETY: forwarded from the caller.
+                        unsafe { P::across(e.try_into().unwrap(), o.try_into().unwrap(), row) };
+                    }
+                }
+                if self.with_grain {
+                    for j in full.clone() {
+                        self.set_grain::<P>(j * kt + q);
+                    }
+                }
+                lines.start = full.end.max(lines.start);
+            }
+            for j in lines {
+                let cols = (self.n - j * 16).min(16);
                 let base = q * 32 * rs + j * 16 * cs;
                 let tile = &mut self.tiles[j * kt + q].0;
                 // Read the source along its most contiguous direction.
