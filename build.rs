@@ -1,5 +1,7 @@
 //! Records the git commit the binary is built from (`AUVTRACK_GIT`, `-dirty` when the sources
-//! differ from it), for each run's DONE.
+//! differ from it), for each run's DONE, and the git tree of the sources themselves
+//! (`AUVTRACK_SOURCES`, as built, committed or not), which names the code a checkpoint needs:
+//! a commit that changes only results or documents leaves it, and checkpoints, valid.
 
 use std::process::Command;
 
@@ -28,6 +30,28 @@ fn main() {
         .is_some_and(|s| !s.is_empty());
         let suffix = if dirty { "-dirty" } else { "" };
         println!("cargo:rustc-env=AUVTRACK_GIT={commit}{suffix}");
+    }
+    // The tree the sources would have if committed now, through a scratch index (the real
+    // index and the work tree are left alone).
+    let index = std::path::Path::new(&std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"))
+        .join("sources.index");
+    let _ = std::fs::remove_file(&index);
+    let in_scratch = |args: &[&str]| {
+        Command::new("git")
+            .args(args)
+            .env("GIT_INDEX_FILE", &index)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let sources = ["src", "core", "Cargo.toml", "Cargo.lock", "build.rs"];
+    let added = in_scratch(&[&["add", "--"][..], &sources[..]].concat());
+    if let Some(tree) = added.and_then(|_| in_scratch(&["write-tree"])) {
+        println!(
+            "cargo:rustc-env=AUVTRACK_SOURCES={}",
+            &tree[..12.min(tree.len())]
+        );
     }
     if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
         println!("cargo:rerun-if-changed={dir}/HEAD");

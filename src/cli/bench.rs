@@ -272,7 +272,7 @@ pub fn checkpoint_cost(cfg: &Config, reps: usize) -> anyhow::Result<(Vec<f64>, u
     let episodes = vec![EpisodeRecord::default(); cfg.train.episodes];
     let path =
         std::env::temp_dir().join(format!("auvtrack-bench-{}.checkpoint", std::process::id()));
-    let maker = crate::experiment::runner::code_version().to_string();
+    let maker = crate::experiment::runner::checkpoint_maker();
     let c = CheckpointRef {
         run_id: "bench",
         maker: &maker,

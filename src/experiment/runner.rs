@@ -101,8 +101,9 @@ fn next_checkpoint(cfg: &Config, from: usize) -> usize {
 /// acting, recording), measured: well under 1 % of an episode with 200 updates.
 const EPISODE_OVERHEAD_SECS: f64 = 0.004;
 
-/// The code that produced a run: crate version, git commit, the build's target features and
-/// the CPU features that pick kernels at run time (matrixmultiply's GEMM, the bf16 GEMM).
+/// The code that produced a run: crate version, git commit, the git tree of its sources, the
+/// build's target features and the CPU features that pick kernels at run time
+/// (matrixmultiply's GEMM, the bf16 GEMM).
 pub fn code_version() -> serde_json::Value {
     #[cfg(target_arch = "x86_64")]
     let cpu: Vec<&str> = [
@@ -129,12 +130,23 @@ pub fn code_version() -> serde_json::Value {
     json!({
         "crate": env!("CARGO_PKG_VERSION"),
         "git": option_env!("AUVTRACK_GIT").unwrap_or("unknown"),
+        "sources": option_env!("AUVTRACK_SOURCES").unwrap_or("unknown"),
         "target_features": features,
         "cpu_features": cpu,
         "flush_denormals": true,
         // Where a bf16 run's large products ran (the same numbers either way).
         "bf16_gemm": if crate::nn::bf16gemm::amx_available() { "amx" } else { "portable" },
     })
+}
+
+/// What a checkpoint must have been written by to be resumed: [`code_version`] without the
+/// commit, since the same sources committed again (with new results, say) compute the same.
+pub fn checkpoint_maker() -> String {
+    let mut v = code_version();
+    if let Some(fields) = v.as_object_mut() {
+        fields.remove("git");
+    }
+    v.to_string()
 }
 
 /// Forwards to the MCAP writer, collects the curve, writes checkpoints and reports progress.
@@ -166,7 +178,7 @@ impl Recorder for RunRecorder<'_> {
             .mcap
             .position()
             .context("a checkpoint after the MCAP file was opened")?;
-        let maker = code_version().to_string();
+        let maker = checkpoint_maker();
         let c = CheckpointRef {
             run_id: self.run_id,
             maker: &maker,
@@ -200,7 +212,7 @@ fn execute(
 ) -> anyhow::Result<Outcome> {
     let cfg: &Config = &run.config;
     checkpoint::remove_partial_writes(checkpoint_file)?;
-    let resumed = match checkpoint::read(checkpoint_file, &run.id, &code_version().to_string()) {
+    let resumed = match checkpoint::read(checkpoint_file, &run.id, &checkpoint_maker()) {
         Ok(c) => c,
         Err(e @ CheckpointError::Invalid(..)) => {
             eprintln!("run {}: checkpoint not used, starting over: {e}", run.id);
@@ -623,5 +635,42 @@ pub fn run_into(recorded: &RecordedRun, dir: &RunDir) -> anyhow::Result<()> {
         Outcome::Done => Ok(()),
         Outcome::Failed(reason) => anyhow::bail!("the run failed: {reason}"),
         Outcome::Stopped => anyhow::bail!("the run stopped"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{checkpoint_maker, code_version};
+    use std::process::Command;
+
+    /// The sources' tree the build recorded is the one git computes for the work tree now (the
+    /// test binary is built from it), and a checkpoint's maker names it but not the commit.
+    #[test]
+    fn the_recorded_sources_are_the_work_trees_git_tree() {
+        let index =
+            std::env::temp_dir().join(format!("auvtrack-test-{}.index", std::process::id()));
+        let git = |args: &[&str]| {
+            Command::new("git")
+                .args(args)
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .env("GIT_INDEX_FILE", &index)
+                .output()
+                .ok()
+                .filter(|o| o.status.success())
+                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        };
+        let sources = ["src", "core", "Cargo.toml", "Cargo.lock", "build.rs"];
+        let Some(tree) =
+            git(&[&["add", "--"][..], &sources[..]].concat()).and_then(|_| git(&["write-tree"]))
+        else {
+            println!("not a git checkout: no sources tree to compare");
+            return;
+        };
+        let _ = std::fs::remove_file(&index);
+        let version = code_version();
+        assert_eq!(version["sources"], tree[..12]);
+        let maker: serde_json::Value = serde_json::from_str(&checkpoint_maker()).unwrap();
+        assert_eq!(maker["sources"], version["sources"]);
+        assert!(maker.get("git").is_none() && version.get("git").is_some());
     }
 }
