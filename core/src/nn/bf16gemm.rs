@@ -289,13 +289,25 @@ pub(crate) mod avx512_pack {
         std::mem::transmute::<__m512bh, __m512i>(v)
     }
 
-    /// 16x16 dword transpose: 32-, 64-bit unpacks, then two 128-bit lane shuffles.
+    /// 16x16 dword transpose in memory (see [`transpose_registers`]).
     ///
     /// # Safety
     /// The CPU must have AVX-512F.
     #[inline(always)]
     pub(crate) unsafe fn transpose(t: &Pairs, out: &mut Pairs) {
-        let r: [__m512i; 16] = std::array::from_fn(|i| load(&t[i]));
+        let r = transpose_registers(std::array::from_fn(|i| load(&t[i])));
+        for (o, v) in out.iter_mut().zip(r) {
+            store(o, v);
+        }
+    }
+
+    /// 16x16 dword transpose of 16 registers (lane j of output i is lane i of input j):
+    /// 32-, 64-bit unpacks, then two 128-bit lane shuffles.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F.
+    #[inline(always)]
+    pub(crate) unsafe fn transpose_registers(r: [__m512i; 16]) -> [__m512i; 16] {
         let mut a = [_mm512_setzero_si512(); 16];
         for i in 0..8 {
             a[2 * i] = _mm512_unpacklo_epi32(r[2 * i], r[2 * i + 1]);
@@ -316,13 +328,12 @@ pub(crate) mod avx512_pack {
                 c[8 * h + i + 4] = _mm512_shuffle_i32x4::<0xdd>(x, y);
             }
         }
+        let mut out = [_mm512_setzero_si512(); 16];
         for i in 0..8 {
-            store(&mut out[i], _mm512_shuffle_i32x4::<0x88>(c[i], c[i + 8]));
-            store(
-                &mut out[i + 8],
-                _mm512_shuffle_i32x4::<0xdd>(c[i], c[i + 8]),
-            );
+            out[i] = _mm512_shuffle_i32x4::<0x88>(c[i], c[i + 8]);
+            out[i + 8] = _mm512_shuffle_i32x4::<0xdd>(c[i], c[i + 8]);
         }
+        out
     }
 
     /// `pair_key` of each lane.

@@ -20,7 +20,7 @@ const MAX_K: usize = 256;
 const MAX_COPIED_K: usize = 8;
 
 thread_local! {
-    /// A copied or transposed A, and a staged C.
+    /// A copied A, and a staged C.
     static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
@@ -28,8 +28,9 @@ thread_local! {
 /// false (touching nothing) when the caller must use a general GEMM. A product is taken when,
 /// in one of its two orientations (C or C^T = B^T A^T), C has at least 16 rows, either K < 32
 /// or N < 16, and A's columns or rows are contiguous (or K <= 8). A with contiguous rows (the
-/// heads' forward: 64 samples of 256 features times one or two weight rows) is transposed into
-/// a scratch first, and a C whose columns are not contiguous is computed in a scratch.
+/// heads' forward: 64 samples of 256 features times one or two weight rows) is transposed in
+/// registers, 16 x 16 at a time, and a C whose columns are not contiguous is computed in a
+/// scratch.
 ///
 /// # Safety
 /// As [`super::Real::gemm_raw`].
@@ -90,6 +91,29 @@ enum ALayout {
     Copied,
 }
 
+/// A as the kernels read it: slices of its columns or of its rows, with their stride.
+enum Lines<'a> {
+    Columns(&'a [f32], usize),
+    Rows(&'a [f32], usize),
+}
+
+impl Lines<'_> {
+    /// `C = A B (+ C)` with this A (see [`product`]).
+    fn product(
+        &self,
+        k: usize,
+        b_at: impl Fn(usize, usize) -> f32,
+        c: &mut [f32],
+        dims: (usize, usize, usize),
+        accumulate: bool,
+    ) {
+        match *self {
+            Lines::Columns(a, lda) => product(a, lda, k, b_at, c, dims, accumulate),
+            Lines::Rows(a, lda) => product_rows(a, lda, k, b_at, c, dims, accumulate),
+        }
+    }
+}
+
 /// [`try_small`] in the given orientation only.
 ///
 /// # Safety
@@ -137,18 +161,16 @@ unsafe fn try_small_oriented(
     let accumulate = beta == 1.0;
     SCRATCH.with(|scratch| {
         let (scratch_a, scratch_c) = &mut *scratch.borrow_mut();
-        let (a_cols, lda): (&[f32], usize) = match a_layout {
+        let a_lines = match a_layout {
             Some(ALayout::Columns) => {
                 let len = (k - 1) * csa as usize + m;
                 // SAFETY: A's k columns of m contiguous elements lie in these elements.
-                (unsafe { std::slice::from_raw_parts(a, len) }, csa as usize)
+                Lines::Columns(unsafe { std::slice::from_raw_parts(a, len) }, csa as usize)
             }
             Some(ALayout::Rows) => {
                 let len = (m - 1) * rsa as usize + k;
                 // SAFETY: A's m rows of k contiguous elements lie in these elements.
-                let rows = unsafe { std::slice::from_raw_parts(a, len) };
-                transpose_rows(rows, rsa as usize, m, k, scratch_a);
-                (&scratch_a[..], m)
+                Lines::Rows(unsafe { std::slice::from_raw_parts(a, len) }, rsa as usize)
             }
             _ => {
                 scratch_a.clear();
@@ -158,7 +180,7 @@ unsafe fn try_small_oriented(
                         scratch_a.push(unsafe { *a.offset(i as isize * rsa + kk as isize * csa) });
                     }
                 }
-                (&scratch_a[..], m)
+                Lines::Columns(&scratch_a[..], m)
             }
         };
         // SAFETY: element (kk, j) of the caller's B.
@@ -167,7 +189,7 @@ unsafe fn try_small_oriented(
             let c_len = (n - 1) * csc as usize + m;
             // SAFETY: C's n columns of m contiguous elements, not overlapping A or B.
             let c = unsafe { std::slice::from_raw_parts_mut(c, c_len) };
-            product(a_cols, lda, k, b_at, c, (m, n, csc as usize), accumulate);
+            a_lines.product(k, b_at, c, (m, n, csc as usize), accumulate);
         } else {
             // SAFETY (both closures): element (i, j) of the caller's C, which nothing else
             // accesses meanwhile.
@@ -179,7 +201,7 @@ unsafe fn try_small_oriented(
                     *v = unsafe { *at(idx % m, idx / m) };
                 }
             }
-            product(a_cols, lda, k, b_at, scratch_c, (m, n, m), accumulate);
+            a_lines.product(k, b_at, scratch_c, (m, n, m), accumulate);
             for (idx, &v) in scratch_c.iter().enumerate() {
                 unsafe { *at(idx % m, idx / m) = v };
             }
@@ -188,55 +210,104 @@ unsafe fn try_small_oriented(
     true
 }
 
-/// Writes the `m x k` matrix whose row i is `rows[i * stride..][..k]` into `out` column-major
-/// (column kk at `out[kk * m..]`).
-fn transpose_rows(rows: &[f32], stride: usize, m: usize, k: usize, out: &mut Vec<f32>) {
-    out.clear();
-    out.resize(m * k, 0.0);
-    let (mut i0, mut k0) = (0, 0);
+/// [`product`] for an A given by rows: row i at `a[i * lda..][..k]`.
+fn product_rows(
+    a: &[f32],
+    lda: usize,
+    k: usize,
+    b_at: impl Fn(usize, usize) -> f32,
+    c: &mut [f32],
+    (m, n, ldc): (usize, usize, usize),
+    accumulate: bool,
+) {
+    assert!((m - 1) * lda + k <= a.len() && (n - 1) * ldc + m <= c.len());
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F.
-        unsafe { transpose_blocks_avx512(rows, stride, m, k, out) };
-        (i0, k0) = (m / 16 * 16, k / 16 * 16);
+        // SAFETY: the CPU has AVX-512F; the operands' extents were asserted.
+        return unsafe { product_rows_avx512(a, lda, k, b_at, c, (m, n, ldc), accumulate) };
     }
-    // What the 16 x 16 blocks left: the last rows (every column) and the last columns.
-    for i in 0..m {
-        let from = if i < i0 { k0 } else { 0 };
-        for kk in from..k {
-            out[kk * m + i] = rows[i * stride + kk];
+    product_rows_portable(a, lda, k, b_at, c, (m, n, ldc), accumulate)
+}
+
+/// [`product_rows`] without vector intrinsics (the same chains).
+fn product_rows_portable(
+    a: &[f32],
+    lda: usize,
+    k: usize,
+    b_at: impl Fn(usize, usize) -> f32,
+    c: &mut [f32],
+    (m, n, ldc): (usize, usize, usize),
+    accumulate: bool,
+) {
+    for j in 0..n {
+        for i in 0..m {
+            let row = &a[i * lda..][..k];
+            let s = (0..k).fold(0f32, |s, kk| row[kk].mul_add(b_at(kk, j), s));
+            let y = &mut c[j * ldc + i];
+            *y = if accumulate { *y + s } else { s };
         }
     }
 }
 
-/// The whole 16 x 16 blocks of [`transpose_rows`].
+/// [`product_rows`] on 16 rows at a time: each 16 x 16 block of A is loaded a row per
+/// register and transposed in registers, so that lane r of register kk holds A[r][kk] for the
+/// chains of 16 rows in one register, as in [`product_avx512`].
 ///
 /// # Safety
-/// The CPU must have AVX-512F.
+/// The CPU must have AVX-512F, and the operands the extents [`product_rows`] asserts.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn transpose_blocks_avx512(
-    rows: &[f32],
-    stride: usize,
-    m: usize,
+unsafe fn product_rows_avx512(
+    a: &[f32],
+    lda: usize,
     k: usize,
-    out: &mut [f32],
+    b_at: impl Fn(usize, usize) -> f32,
+    c: &mut [f32],
+    (m, n, ldc): (usize, usize, usize),
+    accumulate: bool,
 ) {
-    use super::bf16gemm::{avx512_pack, Pairs};
-    let (mut block, mut t): (Pairs, Pairs) = ([[0; 16]; 16], [[0; 16]; 16]);
-    for i0 in (0..m / 16 * 16).step_by(16) {
-        for k0 in (0..k / 16 * 16).step_by(16) {
-            for (r, line) in block.iter_mut().enumerate() {
-                let src = &rows[(i0 + r) * stride + k0..][..16];
-                line.iter_mut().zip(src).for_each(|(d, s)| *d = s.to_bits());
+    use super::bf16gemm::avx512_pack::transpose_registers;
+    use std::arch::x86_64::*;
+    /// Columns of C whose chains share one pass over A.
+    const COLS: usize = 4;
+    let lanes = |count: usize| ((1u32 << count) - 1) as __mmask16;
+    for i0 in (0..m).step_by(16) {
+        let (rows, row_mask) = ((m - i0).min(16), lanes((m - i0).min(16)));
+        for j0 in (0..n).step_by(COLS) {
+            let cols = (n - j0).min(COLS);
+            let mut acc = [_mm512_setzero_ps(); COLS];
+            for k0 in (0..k).step_by(16) {
+                let ks = (k - k0).min(16);
+                // SAFETY (loads): lanes kk < ks of rows i0 + r < m lie in A; the others are
+                // masked off or never read.
+                let block = std::array::from_fn(|r| {
+                    if r < rows {
+                        let p = a.as_ptr().wrapping_add((i0 + r) * lda + k0) as *const i32;
+                        unsafe { _mm512_maskz_loadu_epi32(lanes(ks), p) }
+                    } else {
+                        _mm512_setzero_si512()
+                    }
+                });
+                // SAFETY: the CPU has AVX-512F.
+                let columns = unsafe { transpose_registers(block) };
+                for (jj, s) in acc.iter_mut().enumerate().take(cols) {
+                    for (kk, &v) in columns.iter().enumerate().take(ks) {
+                        let bv = _mm512_set1_ps(b_at(k0 + kk, j0 + jj));
+                        *s = _mm512_fmadd_ps(_mm512_castsi512_ps(v), bv, *s);
+                    }
+                }
             }
-            // SAFETY: the CPU has AVX-512F.
-            unsafe { avx512_pack::transpose(&block, &mut t) };
-            for (kk, line) in t.iter().enumerate() {
-                let dst = &mut out[(k0 + kk) * m + i0..][..16];
-                dst.iter_mut()
-                    .zip(line)
-                    .for_each(|(d, &s)| *d = f32::from_bits(s));
+            for (jj, &s) in acc.iter().enumerate().take(cols) {
+                let p = c.as_mut_ptr().wrapping_add((j0 + jj) * ldc + i0);
+                // SAFETY: rows i0..i0 + rows of column j0 + jj lie in C (masked to them).
+                unsafe {
+                    let v = if accumulate {
+                        _mm512_add_ps(_mm512_maskz_loadu_ps(row_mask, p), s)
+                    } else {
+                        s
+                    };
+                    _mm512_mask_storeu_ps(p, row_mask, v)
+                }
             }
         }
     }
@@ -486,7 +557,8 @@ mod tests {
         );
     }
 
-    /// The portable chains equal the AVX-512 ones bit for bit, gaps between C's columns kept.
+    /// The portable chains equal the AVX-512 ones bit for bit, gaps between C's columns kept,
+    /// with A by columns and by rows.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn portable_products_equal_avx512_products() {
@@ -517,6 +589,21 @@ mod tests {
                 .zip(&got)
                 .all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same, "{m}x{k}x{n}");
+            // The same chains with A given by rows (K up to 256 here).
+            let k = rng.random_range(1..257);
+            let lda = k + rng.random_range(0..3);
+            let a = values(&mut rng, (m - 1) * lda + k);
+            let b = values(&mut rng, k * n);
+            let (mut want, mut got) = (want.clone(), want);
+            let b_at = |kk: usize, j: usize| b[j * k + kk];
+            super::product_rows_portable(&a, lda, k, b_at, &mut want, dims, accumulate);
+            // SAFETY: the CPU has AVX-512F.
+            unsafe { super::product_rows_avx512(&a, lda, k, b_at, &mut got, dims, accumulate) };
+            let same = want
+                .iter()
+                .zip(&got)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "rows: {m}x{k}x{n}");
         }
     }
 
