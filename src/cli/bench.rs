@@ -306,7 +306,7 @@ pub type GemmRate = ((usize, usize, usize), f64, f64, f64);
 /// The rates for the update's shapes, and the microseconds of packing a 256 x 256 operand.
 pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
     use crate::nn::bf16gemm::{amx_available, gemm_bf16_amx, gemm_bf16_portable, PackedA, PackedB};
-    use crate::nn::Real;
+    use crate::nn::{Real, Strided};
     let amx = amx_available();
     let data = |n: usize, seed: u64| -> Vec<f32> {
         let mut rng = stream(seed, Stream::Init);
@@ -341,20 +341,11 @@ pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
             // SAFETY: row-major m x k, k x n and m x n buffers of exactly these sizes.
             let sgemm = gflops(per_call(reps, || unsafe {
                 f32::gemm_raw(
-                    m,
-                    k,
-                    n,
                     1.0,
-                    x.as_ptr(),
-                    k as isize,
-                    1,
-                    y.as_ptr(),
-                    n as isize,
-                    1,
+                    Strided::new(x.as_ptr(), (m, k), (k, 1)),
+                    Strided::new(y.as_ptr(), (k, n), (n, 1)),
                     0.0,
-                    c.as_mut_ptr(),
-                    n as isize,
-                    1,
+                    Strided::new(c.as_mut_ptr(), (m, n), (n, 1)),
                 )
             }));
             ((m, k, n), amx_rate, portable, sgemm)

@@ -6,7 +6,7 @@ use nalgebra::{Dyn, MatrixView, MatrixViewMut};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
-use super::Real;
+use super::{Real, Strided};
 
 /// A strided read-only matrix view.
 pub(crate) type View<'a, T> = MatrixView<'a, T, Dyn, Dyn, Dyn, Dyn>;
@@ -58,36 +58,15 @@ pub(crate) fn gemm<T: Real>(
     beta: T,
     c: &mut ViewMut<'_, T>,
 ) {
-    let (m, k) = a.shape();
-    let (k2, n) = b.shape();
-    assert!(
-        k == k2 && c.shape() == (m, n),
-        "gemm: {m}x{k} times {k2}x{n} into {:?}",
-        c.shape()
+    let (a, b) = (
+        Strided::new(a.as_ptr(), a.shape(), a.strides()),
+        Strided::new(b.as_ptr(), b.shape(), b.strides()),
     );
-    let (rsa, csa) = a.strides();
-    let (rsb, csb) = b.strides();
-    let (rsc, csc) = c.strides();
-    // SAFETY: the views carry their shapes and strides and were bounds-checked on creation;
-    // `c` is a mutable view, so it cannot alias `a` or `b`.
-    unsafe {
-        T::gemm_raw(
-            m,
-            k,
-            n,
-            alpha,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            rsc as isize,
-            csc as isize,
-        )
-    }
+    let c = Strided::new(c.as_mut_ptr(), c.shape(), c.strides());
+    // SAFETY: the views carry their shapes and strides and were bounds-checked on creation
+    // (gemm_raw checks that the shapes agree); `c` is a mutable view, so it cannot alias `a`
+    // or `b`.
+    unsafe { T::gemm_raw(alpha, a, b, beta, c) }
 }
 
 /// Output non-linearity of a layer.

@@ -10,6 +10,7 @@ use std::collections::HashMap;
 use serde::{Deserialize, Serialize};
 
 use super::bf16gemm::{gemm_bf16, PackedA, PackedB};
+use super::operand::{product_shape, Operand, OperandMut};
 use super::weight_packs::with_pack;
 
 /// How the large matrix products are computed.
@@ -80,42 +81,23 @@ unsafe fn span<'a>(p: *const f32, rows: usize, cols: usize, rs: isize, cs: isize
 ///
 /// # Safety
 /// As [`super::Real::gemm_raw`].
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn try_bf16(
-    m: usize,
-    k: usize,
-    n: usize,
     alpha: f32,
-    a: *const f32,
-    (rsa, csa): (isize, isize),
-    b: *const f32,
-    (rsb, csb): (isize, isize),
+    a: Operand<f32>,
+    b: Operand<f32>,
     beta: f32,
-    c: *mut f32,
-    (rsc, csc): (isize, isize),
+    c: OperandMut<f32>,
 ) -> bool {
-    let strides_ok = [rsa, csa, rsb, csb, rsc, csc].iter().all(|&s| s >= 0);
     // The kernel writes row-major C fastest; the layers' matrices are column-major, so a
     // column-major C is computed as its transpose, C^T = B^T A^T (the same sums in the same
     // order per element: each is one row of A times one column of B either way).
-    if rsc == 1 && csc != 1 {
+    if c.rs == 1 && c.cs != 1 {
         // SAFETY: the same operands, viewed transposed.
-        return unsafe {
-            try_bf16(
-                n,
-                k,
-                m,
-                alpha,
-                b,
-                (csb, rsb),
-                a,
-                (csa, rsa),
-                beta,
-                c,
-                (csc, rsc),
-            )
-        };
+        return unsafe { try_bf16(alpha, b.t(), a.t(), beta, c.t()) };
     }
+    let (m, k, n) = product_shape(&a, &b, &c);
+    let strides_ok = [a.rs, a.cs, b.rs, b.cs, c.rs, c.cs].iter().all(|&s| s >= 0);
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (a.parts(), b.parts(), c.parts());
     if Precision::current() != Precision::Bf16
         || m < MIN_MN
         || n < MIN_MN

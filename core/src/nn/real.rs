@@ -2,6 +2,8 @@
 
 use nalgebra::RealField;
 
+use super::operand::{product_shape, Operand, OperandMut};
+
 /// A floating-point scalar usable by the networks.
 pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     /// Converts from f64 (rounding for f32).
@@ -10,28 +12,19 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     fn as_f64(self) -> f64;
     /// The slice as f32 values if `Self` is f32 (the bf16 products' packed weights are f32's).
     fn f32_slice(x: &[Self]) -> Option<&[f32]>;
-    /// `C = alpha A B + beta C` with matrixmultiply's kernels (`A` is m x k, `B` k x n, `C`
-    /// m x n; strides in elements, any layout).
+    /// `C = alpha A B + beta C` with matrixmultiply's kernels (any strides); for f32, large
+    /// products in bf16 when this thread's [`super::Precision`] asks for it, and small ones on
+    /// a direct kernel of matrixmultiply's arithmetic (the same bits).
     ///
     /// # Safety
-    /// The pointers must address matrices of these shapes and strides, and `c` must not
-    /// overlap `a` or `b`.
-    #[allow(clippy::too_many_arguments)]
+    /// The operands' pointers must address matrices of their shapes and strides, and `c` must
+    /// not overlap `a` or `b`.
     unsafe fn gemm_raw(
-        m: usize,
-        k: usize,
-        n: usize,
         alpha: Self,
-        a: *const Self,
-        rsa: isize,
-        csa: isize,
-        b: *const Self,
-        rsb: isize,
-        csb: isize,
+        a: Operand<Self>,
+        b: Operand<Self>,
         beta: Self,
-        c: *mut Self,
-        rsc: isize,
-        csc: isize,
+        c: OperandMut<Self>,
     );
 }
 
@@ -46,53 +39,21 @@ impl Real for f32 {
         Some(x)
     }
     unsafe fn gemm_raw(
-        m: usize,
-        k: usize,
-        n: usize,
         alpha: Self,
-        a: *const Self,
-        rsa: isize,
-        csa: isize,
-        b: *const Self,
-        rsb: isize,
-        csb: isize,
+        a: Operand<Self>,
+        b: Operand<Self>,
         beta: Self,
-        c: *mut Self,
-        rsc: isize,
-        csc: isize,
+        c: OperandMut<Self>,
     ) {
         // SAFETY: forwarded from the caller.
         unsafe {
-            let bf16 = super::precision::try_bf16(
-                m,
-                k,
-                n,
-                alpha,
-                a,
-                (rsa, csa),
-                b,
-                (rsb, csb),
-                beta,
-                c,
-                (rsc, csc),
-            );
-            let small = || {
-                super::small_gemm::try_small(
-                    m,
-                    k,
-                    n,
-                    alpha,
-                    a,
-                    (rsa, csa),
-                    b,
-                    (rsb, csb),
-                    beta,
-                    c,
-                    (rsc, csc),
+            let taken = super::precision::try_bf16(alpha, a, b, beta, c)
+                || super::small_gemm::try_small(alpha, a, b, beta, c);
+            if !taken {
+                let (m, k, n) = product_shape(&a, &b, &c);
+                matrixmultiply::sgemm(
+                    m, k, n, alpha, a.ptr, a.rs, a.cs, b.ptr, b.rs, b.cs, beta, c.ptr, c.rs, c.cs,
                 )
-            };
-            if !bf16 && !small() {
-                matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
             }
         }
     }
@@ -109,24 +70,18 @@ impl Real for f64 {
         None
     }
     unsafe fn gemm_raw(
-        m: usize,
-        k: usize,
-        n: usize,
         alpha: Self,
-        a: *const Self,
-        rsa: isize,
-        csa: isize,
-        b: *const Self,
-        rsb: isize,
-        csb: isize,
+        a: Operand<Self>,
+        b: Operand<Self>,
         beta: Self,
-        c: *mut Self,
-        rsc: isize,
-        csc: isize,
+        c: OperandMut<Self>,
     ) {
+        let (m, k, n) = product_shape(&a, &b, &c);
         // SAFETY: forwarded from the caller.
         unsafe {
-            matrixmultiply::dgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+            matrixmultiply::dgemm(
+                m, k, n, alpha, a.ptr, a.rs, a.cs, b.ptr, b.rs, b.cs, beta, c.ptr, c.rs, c.cs,
+            )
         }
     }
 }

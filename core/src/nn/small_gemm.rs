@@ -9,6 +9,8 @@
 
 use std::cell::RefCell;
 
+use super::operand::{product_shape, Operand, OperandMut};
+
 /// Rows of C computed together: 8 AVX-512 registers of independent chains, enough to hide the
 /// FMA latency.
 const ROWS: usize = 128;
@@ -34,49 +36,19 @@ thread_local! {
 ///
 /// # Safety
 /// As [`super::Real::gemm_raw`].
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn try_small(
-    m: usize,
-    k: usize,
-    n: usize,
     alpha: f32,
-    a: *const f32,
-    (rsa, csa): (isize, isize),
-    b: *const f32,
-    (rsb, csb): (isize, isize),
+    a: Operand<f32>,
+    b: Operand<f32>,
     beta: f32,
-    c: *mut f32,
-    (rsc, csc): (isize, isize),
+    c: OperandMut<f32>,
 ) -> bool {
     // SAFETY: forwarded from the caller; the second call views the same operands transposed,
     // C^T = B^T A^T (the same chains: one row of A times one column of B each), and runs only
     // when the first declined without touching anything.
     unsafe {
-        try_small_oriented(
-            m,
-            k,
-            n,
-            alpha,
-            a,
-            (rsa, csa),
-            b,
-            (rsb, csb),
-            beta,
-            c,
-            (rsc, csc),
-        ) || try_small_oriented(
-            n,
-            k,
-            m,
-            alpha,
-            b,
-            (csb, rsb),
-            a,
-            (csa, rsa),
-            beta,
-            c,
-            (csc, rsc),
-        )
+        try_small_oriented(alpha, a, b, beta, c)
+            || try_small_oriented(alpha, b.t(), a.t(), beta, c.t())
     }
 }
 
@@ -98,18 +70,38 @@ enum Lines<'a> {
 }
 
 impl Lines<'_> {
-    /// `C = A B (+ C)` with this A (see [`product`]).
+    /// `C = A B (+ C)`: C is `m x n` with column j at `c[j * ldc..]`, `b_at(kk, j)` the
+    /// elements of B; every element a fused multiply-add chain over k from +0, then added to C
+    /// or written.
     fn product(
         &self,
         k: usize,
         b_at: impl Fn(usize, usize) -> f32,
         c: &mut [f32],
-        dims: (usize, usize, usize),
+        (m, n, ldc): (usize, usize, usize),
         accumulate: bool,
     ) {
+        let dims = (m, n, ldc);
+        assert!((n - 1) * ldc + m <= c.len());
         match *self {
-            Lines::Columns(a, lda) => product(a, lda, k, b_at, c, dims, accumulate),
-            Lines::Rows(a, lda) => product_rows(a, lda, k, b_at, c, dims, accumulate),
+            Lines::Columns(a, lda) => assert!((k - 1) * lda + m <= a.len()),
+            Lines::Rows(a, lda) => assert!((m - 1) * lda + k <= a.len()),
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F; the operands' extents were asserted.
+            return unsafe {
+                match *self {
+                    Lines::Columns(a, lda) => product_avx512(a, lda, k, b_at, c, dims, accumulate),
+                    Lines::Rows(a, lda) => {
+                        product_rows_avx512(a, lda, k, b_at, c, dims, accumulate)
+                    }
+                }
+            };
+        }
+        match *self {
+            Lines::Columns(a, lda) => product_portable(a, lda, k, b_at, c, dims, accumulate),
+            Lines::Rows(a, lda) => product_rows_portable(a, lda, k, b_at, c, dims, accumulate),
         }
     }
 }
@@ -118,20 +110,15 @@ impl Lines<'_> {
 ///
 /// # Safety
 /// As [`super::Real::gemm_raw`].
-#[allow(clippy::too_many_arguments)]
 unsafe fn try_small_oriented(
-    m: usize,
-    k: usize,
-    n: usize,
     alpha: f32,
-    a: *const f32,
-    (rsa, csa): (isize, isize),
-    b: *const f32,
-    (rsb, csb): (isize, isize),
+    a: Operand<f32>,
+    b: Operand<f32>,
     beta: f32,
-    c: *mut f32,
-    (rsc, csc): (isize, isize),
+    c: OperandMut<f32>,
 ) -> bool {
+    let (m, k, n) = product_shape(&a, &b, &c);
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (a.parts(), b.parts(), c.parts());
     let small = k < 32 || n < 16;
     let a_layout = if rsa == 1 && (k == 1 || csa >= m as isize) {
         Some(ALayout::Columns)
@@ -210,26 +197,7 @@ unsafe fn try_small_oriented(
     true
 }
 
-/// [`product`] for an A given by rows: row i at `a[i * lda..][..k]`.
-fn product_rows(
-    a: &[f32],
-    lda: usize,
-    k: usize,
-    b_at: impl Fn(usize, usize) -> f32,
-    c: &mut [f32],
-    (m, n, ldc): (usize, usize, usize),
-    accumulate: bool,
-) {
-    assert!((m - 1) * lda + k <= a.len() && (n - 1) * ldc + m <= c.len());
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F; the operands' extents were asserted.
-        return unsafe { product_rows_avx512(a, lda, k, b_at, c, (m, n, ldc), accumulate) };
-    }
-    product_rows_portable(a, lda, k, b_at, c, (m, n, ldc), accumulate)
-}
-
-/// [`product_rows`] without vector intrinsics (the same chains).
+/// [`Lines::product`] for A by rows, without vector intrinsics (the same chains).
 fn product_rows_portable(
     a: &[f32],
     lda: usize,
@@ -249,12 +217,12 @@ fn product_rows_portable(
     }
 }
 
-/// [`product_rows`] on 16 rows at a time: each 16 x 16 block of A is loaded a row per
+/// [`Lines::product`] for A by rows on 16 rows at a time: each 16 x 16 block of A is loaded a row per
 /// register and transposed in registers, so that lane r of register kk holds A[r][kk] for the
 /// chains of 16 rows in one register, as in [`product_avx512`].
 ///
 /// # Safety
-/// The CPU must have AVX-512F, and the operands the extents [`product_rows`] asserts.
+/// The CPU must have AVX-512F, and the operands the extents [`Lines::product`] asserts.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn product_rows_avx512(
@@ -313,27 +281,7 @@ unsafe fn product_rows_avx512(
     }
 }
 
-/// `C = A B (+ C)`: C is `m x n` with column j at `c[j * ldc..]`, A's column kk at
-/// `a[kk * lda..]`, `b_at(kk, j)` the elements of B.
-fn product(
-    a: &[f32],
-    lda: usize,
-    k: usize,
-    b_at: impl Fn(usize, usize) -> f32,
-    c: &mut [f32],
-    (m, n, ldc): (usize, usize, usize),
-    accumulate: bool,
-) {
-    assert!((k - 1) * lda + m <= a.len() && (n - 1) * ldc + m <= c.len());
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F; the operands' extents were asserted.
-        return unsafe { product_avx512(a, lda, k, b_at, c, (m, n, ldc), accumulate) };
-    }
-    product_portable(a, lda, k, b_at, c, (m, n, ldc), accumulate)
-}
-
-/// [`product`] without vector intrinsics (the same chains).
+/// [`Lines::product`] for A by columns, without vector intrinsics (the same chains).
 fn product_portable(
     a: &[f32],
     lda: usize,
@@ -362,11 +310,11 @@ fn product_portable(
     }
 }
 
-/// [`product`] with the chains of 128 rows in eight AVX-512 registers; only a last, partial
+/// [`Lines::product`] for A by columns, with the chains of 128 rows in eight AVX-512 registers; only a last, partial
 /// block of rows uses masks.
 ///
 /// # Safety
-/// The CPU must have AVX-512F, and the operands the extents [`product`] asserts.
+/// The CPU must have AVX-512F, and the operands the extents [`Lines::product`] asserts.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn product_avx512(
@@ -450,6 +398,7 @@ unsafe fn product_avx512(
 #[cfg(test)]
 mod tests {
     use super::try_small;
+    use crate::nn::Strided;
     use rand::{Rng, RngExt, SeedableRng};
 
     /// A `rows x cols` operand at a random layout: column-major, row-major or transposed,
@@ -523,17 +472,11 @@ mod tests {
                     csc as isize,
                 );
                 try_small(
-                    m,
-                    k,
-                    n,
                     1.0,
-                    a.as_ptr(),
-                    (rsa as isize, csa as isize),
-                    b.as_ptr(),
-                    (rsb as isize, csb as isize),
+                    Strided::new(a.as_ptr(), (m, k), (rsa, csa)),
+                    Strided::new(b.as_ptr(), (k, n), (rsb, csb)),
                     beta,
-                    got.as_mut_ptr(),
-                    (rsc as isize, csc as isize),
+                    Strided::new(got.as_mut_ptr(), (m, n), (rsc, csc)),
                 )
             };
             if took {
@@ -630,17 +573,11 @@ mod tests {
             // SAFETY: every operand fits in 256 x 64 elements.
             let took = unsafe {
                 try_small(
-                    m,
-                    k,
-                    n,
                     1.0,
-                    a.as_ptr(),
-                    sa,
-                    b.as_ptr(),
-                    sb,
+                    Strided::new(a.as_ptr(), (m, k), sa),
+                    Strided::new(b.as_ptr(), (k, n), sb),
                     1.0,
-                    c.as_mut_ptr(),
-                    sc,
+                    Strided::new(c.as_mut_ptr(), (m, n), sc),
                 )
             };
             assert!(took, "{m}x{k}x{n} declined");
