@@ -7,7 +7,7 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 
-.PHONY: build test bench smoke table2 table3 table4 ablations ablations-smoke notebooks pyenv clean
+.PHONY: build test bench smoke table2 table3 table4 sweeps ablations ablations-smoke notebooks pyenv clean
 
 build:
 	$(CARGO) build --release --locked
@@ -29,6 +29,21 @@ bench: build
 table2: build
 	$(BIN) run experiments/table2.toml --results $(RESULTS) --jobs $(JOBS)
 	$(BIN) report $(RESULTS)/table2
+
+# The open paper-scale sweeps one after the other (Table 2 in f32, then the ablations in bf16),
+# niced, all inside one budget of BUDGET minutes: each resumes where it stopped and exits 0 at
+# the deadline, so one call a session keeps every core busy however far each sweep got. They
+# run a copy of the binary, so rebuilding meanwhile changes nothing under them. Afterwards:
+# `git add` the sealed run directories and `auvtrack report DIR --sealed`.
+BUDGET ?= 150
+SWEEPS ?= table2 ablation-alpha ablation-offset-b
+SWEEP_BIN := target/sweep/auvtrack
+sweeps: build
+	mkdir -p $(dir $(SWEEP_BIN)) && cp $(BIN) $(SWEEP_BIN).new && mv $(SWEEP_BIN).new $(SWEEP_BIN)
+	@at=$$(date -d "+$(BUDGET) minutes" +%Y-%m-%dT%H:%M:%S) && echo "deadline $$at" && \
+	for s in $(SWEEPS); do \
+		nice -n 10 $(SWEEP_BIN) run experiments/$$s.toml --results $(RESULTS) --jobs $(JOBS) --deadline $$at || exit 1; \
+	done
 
 smoke: build
 	$(BIN) run experiments/smoke.toml --results $(RESULTS) --jobs $(JOBS)

@@ -325,7 +325,8 @@ fn the_ignore_rules_keep_records_in_and_heavy_files_out() {
 }
 
 #[test]
-fn a_records_only_copy_of_a_sweep_reports_the_same_tables() {
+fn a_records_only_copy_of_a_sweep_reports_the_same_tables_and_so_does_sealed_beside_a_started_run()
+{
     let two = ONE_RUN
         .replace(
             "algorithm = [\"aerdpg\"]",
@@ -350,10 +351,24 @@ fn a_records_only_copy_of_a_sweep_reports_the_same_tables() {
             std::fs::copy(run.join(f), to.join(f)).unwrap();
         }
     }
-    for results in [&full, &records] {
-        let out = command(&["report", results.join("tiny").to_str().unwrap()])
-            .output()
-            .unwrap();
+    // Beside the sweep's sealed runs, one it has only started (config.json, as a sweep's run
+    // has until its first files): `--sealed` reports as if it were not there.
+    let started = full.join("tiny").join("0000000000ff");
+    std::fs::create_dir_all(&started).unwrap();
+    let first = run_dirs(&full).into_iter().find(|r| r != &started).unwrap();
+    std::fs::copy(first.join("config.json"), started.join("config.json")).unwrap();
+    // Without it, the started run shows.
+    let unsealed = command(&["report", full.join("tiny").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&unsealed.stdout).contains("(!)"));
+    for (results, extra) in [(&full, Some("--sealed")), (&records, None)] {
+        let dir = results.join("tiny");
+        let args: Vec<&str> = ["report", dir.to_str().unwrap()]
+            .into_iter()
+            .chain(extra)
+            .collect();
+        let out = command(&args).output().unwrap();
         assert!(out.status.success(), "{}", stderr(&out));
     }
     // Every table and figure, byte for byte: the report reads nothing but the records.

@@ -8,6 +8,7 @@ use clap::Args;
 use super::experiment::Filters;
 use super::UsageError;
 use crate::config::{parse_value, set_in};
+use crate::report::runs::RunInfo;
 use crate::report::{report, ReportConfig};
 
 /// Arguments of `auvtrack report`.
@@ -22,6 +23,10 @@ pub struct ReportArgs {
     /// tables then go to DIR/subsets/<filters>/ (repeat a key for alternatives).
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
+    /// Report only the sealed runs (done or failed), as if the unfinished ones were not there:
+    /// the report of what committing the records gives, while a sweep still writes beside them.
+    #[arg(long)]
+    sealed: bool,
 }
 
 /// The report settings with `report.*` overrides applied.
@@ -69,7 +74,13 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
         args.dir.join("subsets").join(name)
     };
     std::fs::create_dir_all(&out)?;
-    let md = report(&args.dir, &out, &cfg, &|c, v| filters.admit(c, v))?;
+    let select = |r: &RunInfo| {
+        (!args.sealed || r.state.is_sealed())
+            && r.config
+                .as_ref()
+                .is_some_and(|c| filters.admit(c, r.variant.as_deref()))
+    };
+    let md = report(&args.dir, &out, &cfg, &select)?;
     println!("{md}");
     eprintln!(
         "wrote {0}/runs.csv, table2.md, table2.csv, table2.tex (and Tables 3/4 where they apply) and {0}/figures/",

@@ -38,6 +38,11 @@ impl RunState {
             RunState::Pending => "pending",
         }
     }
+
+    /// Whether the run has ended for good (done or failed): its record files are final.
+    pub fn is_sealed(&self) -> bool {
+        matches!(self, RunState::Done | RunState::Failed(_))
+    }
 }
 
 /// An exclusive claim on a run while one process runs it: an OS file lock on

@@ -369,8 +369,9 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
     t
 }
 
-/// Which runs a report covers, by config and variant.
-pub type RunSelection<'a> = &'a dyn Fn(&crate::config::Config, Option<&str>) -> bool;
+/// Which runs a report covers (by config, variant or state); runs without a readable config
+/// are never covered.
+pub type RunSelection<'a> = &'a dyn Fn(&RunInfo) -> bool;
 
 /// Reads the runs of `experiment_dir` that `select` admits and writes `runs.{csv,parquet}`
 /// (every run's metrics), `table2.{md,csv,tex}`, Tables 3 and 4 and the figures into `out`;
@@ -383,11 +384,7 @@ pub fn report(
 ) -> anyhow::Result<String> {
     cfg.validate().map_err(anyhow::Error::msg)?;
     let mut runs = discover(experiment_dir)?;
-    runs.retain(|r| {
-        r.config
-            .as_ref()
-            .is_some_and(|c| select(c, r.variant.as_deref()))
-    });
+    runs.retain(|r| r.config.is_some() && select(r));
     for (cell, keys) in cells::mixed_cells(&cells(&runs)) {
         eprintln!(
             "warning: the runs of cell {cell} differ in more than their seed ({}): an edited spec rerun into the same directory? They are pooled.",
