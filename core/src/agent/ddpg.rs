@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::packed::{adam_step, enter, NetPacks, Which};
 use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
-use crate::nn::{Adam, Mlp, MlpBuffers, Real};
+use crate::nn::{Adam, AlignedVec, Mlp, MlpBuffers, Real};
 
 /// A minibatch of transitions, column-major (`STATE_DIM x n` etc.), rewards already scaled.
 #[derive(Debug, Clone)]
@@ -61,7 +61,7 @@ pub struct Ddpg<T: Real = f32> {
     cfg: AgentConfig,
     actor: Actor<T>,
     actor_target: Vec<T>,
-    actor_grads: Vec<T>,
+    actor_grads: AlignedVec<T>,
     actor_opt: Adam<T>,
     /// The actor's packed bf16 weights (bf16 learners only; rebuilt when None).
     actor_packs: Option<NetPacks>,
@@ -71,16 +71,17 @@ pub struct Ddpg<T: Real = f32> {
     actor_buf: MlpBuffers<T>,
     critic_buf: CriticBuffers<T>,
     td: Vec<T>,
-    dq_da: Vec<T>,
+    dq_da: AlignedVec<T>,
 }
 
 /// One critic's parameters with their target copy, gradients and optimiser (the layers are
 /// shared: [`Ddpg`] holds one [`Critic`] for every set of weights).
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(bound(deserialize = "T: Deserialize<'de> + Copy + Default"))]
 struct CriticWeights<T> {
     params: Vec<T>,
     target: Vec<T>,
-    grads: Vec<T>,
+    grads: AlignedVec<T>,
     opt: Adam<T>,
     /// The packed bf16 weights (bf16 learners only; rebuilt when None, never stored).
     #[serde(skip)]
@@ -99,11 +100,12 @@ struct TwinCritic<T> {
 /// What of a learner outlives an update (everything but its scratch buffers): a checkpoint
 /// stores a [`Ddpg`] as this.
 #[derive(Serialize, Deserialize)]
+#[serde(bound(deserialize = "T: Deserialize<'de> + Copy + Default"))]
 struct LearnerState<T> {
     cfg: AgentConfig,
     actor: Vec<T>,
     actor_target: Vec<T>,
-    actor_grads: Vec<T>,
+    actor_grads: AlignedVec<T>,
     actor_opt: Adam<T>,
     q: CriticWeights<T>,
     twin: Option<CriticWeights<T>>,
@@ -167,7 +169,7 @@ impl<T: Real> CriticWeights<T> {
     fn new(params: Vec<T>, opt: crate::nn::AdamConfig) -> Self {
         Self {
             target: params.clone(),
-            grads: vec![T::zero(); params.len()],
+            grads: AlignedVec::zeros(params.len()),
             opt: Adam::new(opt, params.len()),
             packs: None,
             params,
@@ -260,7 +262,7 @@ impl<T: Real> Ddpg<T> {
             actor_buf: net.buffers(b),
             critic_buf: critic.buffers(b),
             actor_target: actor_params.clone(),
-            actor_grads: vec![T::zero(); na],
+            actor_grads: AlignedVec::zeros(na),
             actor_opt: Adam::new(cfg.actor_optimizer, na),
             actor_packs: None,
             actor: Actor::new(net, actor_params),
@@ -268,7 +270,7 @@ impl<T: Real> Ddpg<T> {
             critic,
             twin: None,
             td: vec![T::zero(); b],
-            dq_da: vec![T::zero(); ACTION_DIM * b],
+            dq_da: AlignedVec::zeros(ACTION_DIM * b),
             cfg,
         }
     }

@@ -1,6 +1,6 @@
 //! A stack of dense layers with its per-batch-size buffers.
 
-use super::{Activation, Dense, Real};
+use super::{Activation, AlignedVec, Dense, Real};
 
 /// A multilayer perceptron; its first layer may read several input blocks.
 #[derive(Debug, Clone, PartialEq)]
@@ -13,8 +13,8 @@ pub struct Mlp {
 #[derive(Debug, Clone)]
 pub struct MlpBuffers<T> {
     batch: usize,
-    acts: Vec<Vec<T>>,
-    grads: Vec<Vec<T>>,
+    acts: Vec<AlignedVec<T>>,
+    grads: Vec<AlignedVec<T>>,
 }
 
 impl Mlp {
@@ -62,7 +62,7 @@ impl Mlp {
 
     /// Buffers for batches of `batch` samples.
     pub fn buffers<T: Real>(&self, batch: usize) -> MlpBuffers<T> {
-        let sized = |l: &Dense| vec![T::zero(); l.outputs * batch];
+        let sized = |l: &Dense| AlignedVec::zeros(l.outputs * batch);
         MlpBuffers {
             batch,
             acts: self.layers.iter().map(sized).collect(),

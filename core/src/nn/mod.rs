@@ -5,6 +5,7 @@
 //! one contiguous vector, so that Adam and the soft target update run as one fused pass.
 
 mod adam;
+mod aligned;
 pub mod bf16gemm;
 mod dense;
 mod mlp;
@@ -15,6 +16,7 @@ mod small_gemm;
 mod weight_packs;
 
 pub use adam::{Adam, AdamConfig};
+pub use aligned::AlignedVec;
 pub use dense::{Activation, Dense};
 pub use mlp::{Mlp, MlpBuffers};
 pub use operand::{Operand, OperandMut, Strided};
