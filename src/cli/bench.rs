@@ -325,7 +325,8 @@ pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
         .map(|(m, k, n)| {
             let (x, y) = (data(m * k, 1), data(k * n, 2));
             let (a, b) = (PackedA::pack(m, k, &x, k, 1), PackedB::pack(k, n, &y, n, 1));
-            let mut c = vec![0f32; m * n];
+            // Aligned as the learner's outputs are (see nn::AlignedVec).
+            let mut c = crate::nn::AlignedVec::<f32>::zeros(m * n);
             let flop = 2.0 * (m * k * n) as f64;
             let gflops = |secs: f64| flop / secs / 1e9;
             let amx_rate = if amx {
