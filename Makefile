@@ -61,16 +61,17 @@ ablations-smoke: build
 	$(BIN) run experiments/ablation-alpha-smoke.toml --results $(RESULTS) --jobs $(JOBS)
 	$(BIN) run experiments/ablation-offset-b-smoke.toml --results $(RESULTS) --jobs $(JOBS)
 
-# Reports both experiment directories (the notebooks read the per-run metrics it writes), then
-# executes both notebooks headless against them; NB_OUT set: the executed copies go there, else
+# Reports both experiment directories (the notebooks read the per-run metrics it writes; by
+# default the committed paper-scale ablations), then executes both notebooks headless against
+# them; NB_OUT set: the executed copies go there, else
 # the notebooks are updated in place (outputs included).
-ALPHA_RESULTS  ?= $(RESULTS)/ablation-alpha-quick
-OFFSET_RESULTS ?= $(RESULTS)/ablation-offset-b-quick
+ALPHA_RESULTS  ?= $(RESULTS)/ablation-alpha
+OFFSET_RESULTS ?= $(RESULTS)/ablation-offset-b
 NB_OUT ?=
 notebooks: pyenv build
-	@for d in $(ALPHA_RESULTS) $(OFFSET_RESULTS); do [ -d $$d ] || { echo "$$d: no run records here; run 'make ablations' (or set ALPHA_RESULTS= and OFFSET_RESULTS= to experiment directories)"; exit 1; }; done
-	$(BIN) report $(ALPHA_RESULTS) --set report.reference=variant=linear-1000 > /dev/null
-	$(BIN) report $(OFFSET_RESULTS) --set report.reference=replay.offset_b=1e-6 > /dev/null
+	@for d in $(ALPHA_RESULTS) $(OFFSET_RESULTS); do [ -d $$d ] || { echo "$$d: no run records here; run 'make sweeps' (the paper-scale ablations, hours) or 'make ablations' with ALPHA_RESULTS=$(RESULTS)/ablation-alpha-quick OFFSET_RESULTS=$(RESULTS)/ablation-offset-b-quick (minutes)"; exit 1; }; done
+	$(BIN) report $(ALPHA_RESULTS) --sealed --set report.reference=variant=linear-1000 > /dev/null
+	$(BIN) report $(OFFSET_RESULTS) --sealed --set report.reference=replay.offset_b=1e-6 > /dev/null
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_alpha.ipynb $(abspath $(ALPHA_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_alpha.ipynb)
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_offset_b.ipynb $(abspath $(OFFSET_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_offset_b.ipynb)
 
