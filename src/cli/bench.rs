@@ -29,7 +29,8 @@ enum Target {
     /// `train.checkpoint_every`.
     Checkpoint,
     /// GFLOP/s of the bf16 GEMM (AMX and its bit-exact portable fallback) against f32 sgemm on
-    /// the learner update's shapes, and the cost of packing an operand.
+    /// the learner update's shapes, the cost of packing an operand, and the small f32 products'
+    /// direct kernel against matrixmultiply.
     Gemm,
 }
 
@@ -358,6 +359,93 @@ pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
     (rows, pack_us)
 }
 
+/// One small product's shape (M, K, N) and layout (A, B, C strides), as a layer calls it,
+/// with a name.
+type SmallShape = (&'static str, (usize, usize, usize), [(usize, usize); 3]);
+
+/// One small product's rates: name, (M, K, N), GFLOP/s of the direct kernel and of
+/// matrixmultiply.
+pub type SmallRate = (&'static str, (usize, usize, usize), f64, f64);
+
+/// The layers' small f32 products: GFLOP/s of `Real::gemm_raw` (the direct kernel) and of
+/// matrixmultiply on the same operands.
+pub fn small_rates(reps: usize) -> Vec<SmallRate> {
+    use crate::nn::{AlignedVec, Real, Strided};
+    let shapes: [SmallShape; 5] = [
+        (
+            "input layer forward",
+            (256, 7, 64),
+            [(1, 256), (1, 7), (1, 256)],
+        ),
+        (
+            "input layer weight gradient",
+            (256, 64, 7),
+            [(1, 256), (7, 1), (1, 256)],
+        ),
+        (
+            "action branch forward",
+            (256, 2, 64),
+            [(1, 256), (1, 2), (1, 256)],
+        ),
+        (
+            "critic head forward",
+            (1, 256, 64),
+            [(1, 1), (1, 256), (1, 1)],
+        ),
+        (
+            "actor head weight gradient",
+            (2, 64, 256),
+            [(1, 2), (256, 1), (1, 2)],
+        ),
+    ];
+    let mut rng = stream(4, Stream::Init);
+    shapes
+        .into_iter()
+        .map(|(name, (m, k, n), [sa, sb, sc])| {
+            let mut data = |len: usize| -> AlignedVec<f32> {
+                let v: Vec<f32> = (0..len).map(|_| rng.random_range(-0.5..0.5)).collect();
+                AlignedVec::from_slice(&v)
+            };
+            let extent = |(rows, cols): (usize, usize), (rs, cs): (usize, usize)| {
+                (rows - 1) * rs + (cols - 1) * cs + 1
+            };
+            let (a, b) = (data(extent((m, k), sa)), data(extent((k, n), sb)));
+            let mut c = data(extent((m, n), sc));
+            let flop = 2.0 * (m * k * n) as f64;
+            // SAFETY (both): the operands were allocated with these shapes and strides.
+            let direct = per_call(reps, || unsafe {
+                f32::gemm_raw(
+                    1.0,
+                    Strided::new(a.as_ptr(), (m, k), sa),
+                    Strided::new(b.as_ptr(), (k, n), sb),
+                    1.0,
+                    Strided::new(c.as_mut_ptr(), (m, n), sc),
+                )
+            });
+            let stride = |s: usize| s as isize;
+            let mm = per_call(reps, || unsafe {
+                matrixmultiply::sgemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    a.as_ptr(),
+                    stride(sa.0),
+                    stride(sa.1),
+                    b.as_ptr(),
+                    stride(sb.0),
+                    stride(sb.1),
+                    1.0,
+                    c.as_mut_ptr(),
+                    stride(sc.0),
+                    stride(sc.1),
+                )
+            });
+            (name, (m, k, n), flop / direct / 1e9, flop / mm / 1e9)
+        })
+        .collect()
+}
+
 /// Runs `auvtrack bench`.
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let cfg = config_with(&args.overrides)?;
@@ -427,9 +515,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                     .iter()
                     .map(|((m, k, n), a, p, s)| serde_json::json!({ "m": m, "k": k, "n": n, "amx_gflops": a, "portable_gflops": p, "sgemm_gflops": s }))
                     .collect();
+                let small: Vec<serde_json::Value> = small_rates(reps.max(5))
+                    .iter()
+                    .map(|(name, (m, k, n), d, mm)| serde_json::json!({ "product": name, "m": m, "k": k, "n": n, "direct_gflops": d, "matrixmultiply_gflops": mm }))
+                    .collect();
                 println!(
                     "{}",
-                    serde_json::json!({ "shapes": shapes, "pack_256x256_us": pack_us })
+                    serde_json::json!({ "shapes": shapes, "pack_256x256_us": pack_us, "small": small })
                 );
             } else {
                 println!(
@@ -451,6 +543,17 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                     );
                 }
                 println!("  packing a 256 x 256 operand: {pack_us:.1} us");
+                println!("small f32 products (the same bits either way), GFLOP/s, medians:");
+                println!(
+                    "  {:>28} {:>12} {:>8} {:>15}",
+                    "", "M x K x N", "direct", "matrixmultiply"
+                );
+                for (name, (m, k, n), direct, mm) in small_rates(reps.max(5)) {
+                    println!(
+                        "  {name:>28} {:>12} {direct:>8.1} {mm:>15.1}",
+                        format!("{m}x{k}x{n}")
+                    );
+                }
             }
         }
         Target::Checkpoint => {
