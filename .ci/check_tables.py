@@ -1,4 +1,5 @@
-"""CI check of `make smoke`: the three Table 2 outputs exist, have the 9 cells, hold finite numbers."""
+"""CI check of `make smoke`: the three Table 2 outputs exist, have the 9 cells, hold finite numbers, and the
+verdicts table decides each of the paper's claims."""
 import csv
 import math
 import pathlib
@@ -20,4 +21,9 @@ for r in rows:
 md = (root / "table2.md").read_text()
 assert md.count("\n| ") >= 10, "the markdown table should have a header and 9 rows"
 assert (root / "table2.tex").read_text().count("\\\\") >= 10
-print(f"table2 outputs OK: {len(rows)} cells")
+verdicts = list(csv.DictReader(open(root / "verdicts.csv")))
+assert len(verdicts) == 18, f"expected 3 claims x 2 algorithms x 3 p verdicts, found {len(verdicts)}"
+for v in verdicts:
+    assert 0.0 <= float(v["p_better"]) <= 1.0, v
+    assert v["verdict"] in ("holds", "does not hold (the other is better)", "not resolved"), v
+print(f"table2 outputs OK: {len(rows)} cells, {len(verdicts)} verdicts")

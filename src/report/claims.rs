@@ -316,11 +316,215 @@ pub fn write(
         md += "\n";
         md += &t.write_all(out, "improvement", &intro, "Probability of improvement")?;
     }
+    md += &verdicts(out, &cells, cfg, &mut rng)?;
     if !cfg.reference.is_empty() {
         md += &over_reference(out, &cells, cfg, &mut rng)?;
     }
     figures(out, &cells, cfg, &mut rng)?;
     Ok(md)
+}
+
+/// One of the paper's Table 2 claims for AERDPG against another algorithm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Claim {
+    /// Reaches the threshold in fewer episodes.
+    Sooner,
+    /// Has a higher average reward over the late stage.
+    HigherReward,
+    /// Has a lower reward variance over the late stage.
+    LowerVariance,
+}
+
+impl Claim {
+    const ALL: [Claim; 3] = [Claim::Sooner, Claim::HigherReward, Claim::LowerVariance];
+
+    fn text(self, threshold: f64) -> String {
+        match self {
+            Claim::Sooner => format!("reaches {threshold} sooner"),
+            Claim::HigherReward => "higher average reward".into(),
+            Claim::LowerVariance => "lower reward variance".into(),
+        }
+    }
+
+    /// A run's value for the claim, higher meaning better for it (so that one probability of
+    /// improvement decides every claim): minus the episodes to the threshold, a run that never
+    /// reached it (censored) behind every run that did and tied with the others; the average
+    /// reward; minus the variance. A failed run is worst.
+    fn value(self, failed: bool, m: &RunMetrics) -> f64 {
+        if failed && self != Claim::Sooner {
+            return f64::NEG_INFINITY;
+        }
+        match self {
+            Claim::Sooner => m
+                .episodes_to_threshold
+                .map_or(f64::NEG_INFINITY, |e| -(e as f64)),
+            Claim::HigherReward => m.average_reward,
+            Claim::LowerVariance => -m.reward_variance,
+        }
+    }
+
+    /// Whether the paper's own Table 2 puts AERDPG ahead: (AERDPG, other) as the paper gives
+    /// them (average reward, variance, episodes).
+    fn paper(self, aerdpg: (f64, f64, f64), other: (f64, f64, f64)) -> (f64, f64, bool) {
+        match self {
+            Claim::Sooner => (aerdpg.2, other.2, aerdpg.2 < other.2),
+            Claim::HigherReward => (aerdpg.0, other.0, aerdpg.0 > other.0),
+            Claim::LowerVariance => (aerdpg.1, other.1, aerdpg.1 < other.1),
+        }
+    }
+}
+
+/// What an interval of P(AERDPG better) says: above 0.5 the claim holds, below it the other
+/// algorithm is better, across it the runs cannot tell.
+fn verdict(lo: f64, hi: f64) -> &'static str {
+    if lo > 0.5 {
+        "holds"
+    } else if hi < 0.5 {
+        "does not hold (the other is better)"
+    } else {
+        "not resolved"
+    }
+}
+
+/// `verdicts.{md,csv,tex}`: each of the paper's Table 2 claims for AERDPG (per setting, p and
+/// other algorithm), the paper's own two numbers, the probability that an AERDPG run is better
+/// by the claim's measure than a run of the other with its interval, and the verdict it gives.
+fn verdicts(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let settings = CellColumns::of(&keys, false);
+    let mut t = Table {
+        headers: settings.headers(),
+        csv_headers: settings.csv_headers(),
+        ..Table::default()
+    };
+    t.headers.extend([
+        "AERDPG ...".to_string(),
+        "than".into(),
+        "paper: AERDPG vs the other".into(),
+        format!("P(an AERDPG run is better) [{pct} CI]"),
+        "verdict".into(),
+    ]);
+    t.csv_headers.extend(
+        [
+            "claim",
+            "other",
+            "paper_aerdpg",
+            "paper_other",
+            "paper_aerdpg_ahead",
+            "p_better",
+            "p_better_ci_low",
+            "p_better_ci_high",
+            "runs_aerdpg",
+            "runs_other",
+            "verdict",
+        ]
+        .map(String::from),
+    );
+    for a in cells
+        .iter()
+        .filter(|c| c.key.algorithm() == Algorithm::Aerdpg)
+    {
+        for other in [Algorithm::Ddpg, Algorithm::PerDdpg] {
+            let Some(o) = cells.iter().find(|c| {
+                c.key.setting == a.key.setting && c.p == a.p && c.key.algorithm() == other
+            }) else {
+                continue;
+            };
+            for claim in Claim::ALL {
+                let values = |c: &CellRuns| -> Vec<f64> {
+                    c.runs
+                        .iter()
+                        .map(|(r, m)| claim.value(failed(r), m))
+                        .collect()
+                };
+                let (x, y) = (values(a), values(o));
+                let p_better = probability_of_improvement(&x, &y);
+                let (lo, hi) = bootstrap_ci2(
+                    &x,
+                    &y,
+                    probability_of_improvement,
+                    cfg.bootstrap_reps,
+                    cfg.confidence,
+                    rng,
+                );
+                let paper = super::paper::table2(Algorithm::Aerdpg, a.p)
+                    .zip(super::paper::table2(other, a.p))
+                    .map(|(pa, po)| claim.paper(pa, po));
+                let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
+                    let ahead = if ahead {
+                        "AERDPG ahead"
+                    } else {
+                        "the other ahead"
+                    };
+                    format!(
+                        "{} vs {} ({ahead})",
+                        pretty(Some(pa), 2),
+                        pretty(Some(po), 2)
+                    )
+                });
+                let mut row = settings.pretty(&a.key, a.p);
+                row.extend([
+                    claim.text(cfg.threshold),
+                    other.label().to_string(),
+                    paper_text,
+                    format!(
+                        "{} [{}, {}] ({} vs {} runs)",
+                        pretty(Some(p_better), 2),
+                        pretty(Some(lo), 2),
+                        pretty(Some(hi), 2),
+                        x.len(),
+                        y.len()
+                    ),
+                    verdict(lo, hi).to_string(),
+                ]);
+                t.pretty.push(row);
+                let mut r = settings.raw(&a.key, a.p);
+                let (pa, po, ahead) = paper
+                    .map_or((None, None, String::new()), |(pa, po, ahead)| {
+                        (Some(pa), Some(po), ahead.to_string())
+                    });
+                r.extend([
+                    format!("{claim:?}"),
+                    other.name().to_string(),
+                    raw(pa),
+                    raw(po),
+                    ahead,
+                    raw(Some(p_better)),
+                    raw(Some(lo)),
+                    raw(Some(hi)),
+                    x.len().to_string(),
+                    y.len().to_string(),
+                    verdict(lo, hi).to_string(),
+                ]);
+                t.raw.push(r);
+            }
+        }
+    }
+    if t.pretty.is_empty() {
+        return Ok(String::new());
+    }
+    let intro = format!(
+        "\n# The paper's Table 2 claims, decided\n\nEach claim of the paper's Table 2 for AERDPG against DDPG and \
+         PER-DDPG, with the paper's own two numbers, and from our runs the probability that an AERDPG run is better by the \
+         claim's measure than a run of the other (the Mann-Whitney statistic over all pairs of runs, ties one half): \
+         fewer episodes to {} (a run that never reaches it is behind every run that does: censored, not dropped), a higher \
+         average reward, a lower reward variance (both over the late stage, as in Table 2); a failed run is worst. \
+         {pct} percentile intervals from {} bootstrap resamples, each algorithm's runs resampled on their own. The claim \
+         holds when the interval lies above 0.5, does not hold when it lies below, and is not resolved when it spans 0.5.\n\n",
+        cfg.threshold, cfg.bootstrap_reps
+    );
+    Ok(t.write_all(
+        out,
+        "verdicts",
+        &intro,
+        "The paper's Table 2 claims, decided",
+    )?)
 }
 
 /// The probability that a run of `x` scores higher than a run of `y`, with its interval: the
@@ -520,4 +724,63 @@ fn figures(
             y_limits: (0.0, 1.0),
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{verdict, Claim};
+    use crate::report::metrics::RunMetrics;
+    use crate::report::stats::probability_of_improvement;
+
+    fn run(episodes: Option<usize>, average_reward: f64, reward_variance: f64) -> RunMetrics {
+        RunMetrics {
+            average_reward,
+            reward_variance,
+            late_median: average_reward,
+            late_trailing_min: f64::NAN,
+            episodes_to_threshold: episodes,
+            episodes: 2000,
+            episodes_to_threshold_raw: episodes,
+        }
+    }
+
+    /// Censored runs (never at the threshold) rank behind every run that reached it, whenever
+    /// it did, and tie with each other; failed runs are worst on reward and variance.
+    #[test]
+    fn claim_values_rank_censored_and_failed_runs_as_a_reviewer_would() {
+        let sooner = |e: Option<usize>| Claim::Sooner.value(false, &run(e, 0.0, 0.0));
+        let (early, late, never) = (sooner(Some(500)), sooner(Some(1999)), sooner(None));
+        assert!(early > late && late > never);
+        assert_eq!(probability_of_improvement(&[late; 5], &[never; 5]), 1.0);
+        assert_eq!(probability_of_improvement(&[never; 3], &[never; 4]), 0.5);
+        assert_eq!(
+            probability_of_improvement(&[early, never], &[late, never]),
+            0.625
+        );
+        let good = run(Some(600), -20.0, 30.0);
+        for claim in [Claim::HigherReward, Claim::LowerVariance] {
+            assert!(claim.value(true, &good) < claim.value(false, &run(None, -1e9, 1e12)));
+        }
+        assert!(
+            Claim::HigherReward.value(false, &good)
+                > Claim::HigherReward.value(false, &run(None, -30.0, 1.0))
+        );
+        assert!(
+            Claim::LowerVariance.value(false, &good)
+                < Claim::LowerVariance.value(false, &run(None, -30.0, 1.0))
+        );
+        // The paper's own comparison: (average reward, variance, episodes).
+        let (aerdpg, ddpg) = ((-16.2, 30.9, 647.0), (-18.4, 41.4, 732.0));
+        assert!(Claim::ALL.iter().all(|c| c.paper(aerdpg, ddpg).2));
+        assert!(Claim::ALL.iter().all(|c| !c.paper(ddpg, aerdpg).2));
+    }
+
+    #[test]
+    fn an_interval_decides_only_when_it_excludes_one_half() {
+        assert_eq!(verdict(0.51, 1.0), "holds");
+        assert_eq!(verdict(0.0, 0.49), "does not hold (the other is better)");
+        for (lo, hi) in [(0.5, 1.0), (0.0, 0.5), (0.2, 0.8)] {
+            assert_eq!(verdict(lo, hi), "not resolved");
+        }
+    }
 }
