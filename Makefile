@@ -32,7 +32,8 @@ table2: build
 
 # The open paper-scale sweeps one after the other (Table 2 in f32, then the ablations in bf16),
 # niced, all inside one budget of BUDGET minutes: each resumes where it stopped and exits 0 at
-# the deadline, so one call a session keeps every core busy however far each sweep got. They
+# the deadline, so one call a session keeps every core busy however far each sweep got (a
+# sweep with failed runs does not stop the next; the call exits with its status). They
 # run a copy of the binary, so rebuilding meanwhile changes nothing under them. Afterwards:
 # `git add` the sealed run directories and `auvtrack report DIR --sealed`.
 BUDGET ?= 150
@@ -40,10 +41,10 @@ SWEEPS ?= table2 ablation-alpha ablation-offset-b
 SWEEP_BIN := target/sweep/auvtrack
 sweeps: build
 	mkdir -p $(dir $(SWEEP_BIN)) && cp $(BIN) $(SWEEP_BIN).new && mv $(SWEEP_BIN).new $(SWEEP_BIN)
-	@at=$$(date -d "+$(BUDGET) minutes" +%Y-%m-%dT%H:%M:%S) && echo "deadline $$at" && \
+	@at=$$(date -d "+$(BUDGET) minutes" +%Y-%m-%dT%H:%M:%S) && echo "deadline $$at" && status=0 && \
 	for s in $(SWEEPS); do \
-		nice -n 10 $(SWEEP_BIN) run experiments/$$s.toml --results $(RESULTS) --jobs $(JOBS) --deadline $$at || exit 1; \
-	done
+		nice -n 10 $(SWEEP_BIN) run experiments/$$s.toml --results $(RESULTS) --jobs $(JOBS) --deadline $$at || status=$$?; \
+	done; exit $$status
 
 smoke: build
 	$(BIN) run experiments/smoke.toml --results $(RESULTS) --jobs $(JOBS)

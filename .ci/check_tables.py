@@ -25,5 +25,6 @@ verdicts = list(csv.DictReader(open(root / "verdicts.csv")))
 assert len(verdicts) == 18, f"expected 3 claims x 2 algorithms x 3 p verdicts, found {len(verdicts)}"
 for v in verdicts:
     assert 0.0 <= float(v["p_better"]) <= 1.0, v
-    assert v["verdict"] in ("holds", "does not hold (the other is better)", "not resolved"), v
+    # One seed a cell at smoke size: too few runs to decide.
+    assert v["verdict"] == "too few runs", v
 print(f"table2 outputs OK: {len(rows)} cells, {len(verdicts)} verdicts")

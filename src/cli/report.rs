@@ -24,7 +24,8 @@ pub struct ReportArgs {
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
     /// Report only the sealed runs (done or failed), as if the unfinished ones were not there:
-    /// the report of what committing the records gives, while a sweep still writes beside them.
+    /// the report of what committing the records gives, while a sweep still writes beside them
+    /// (one run with `--retry-failed` reruns failed runs, so they are not final there).
     #[arg(long)]
     sealed: bool,
 }

@@ -140,11 +140,14 @@ pub fn code_version() -> serde_json::Value {
 }
 
 /// What a checkpoint must have been written by to be resumed: [`code_version`] without the
-/// commit, since the same sources committed again (with new results, say) compute the same.
+/// commit, since the same sources committed again (with new results, say) compute the same;
+/// with it when the build could not name its sources (no git, a read-only repository).
 pub fn checkpoint_maker() -> String {
     let mut v = code_version();
-    if let Some(fields) = v.as_object_mut() {
-        fields.remove("git");
+    if option_env!("AUVTRACK_SOURCES").is_some() {
+        if let Some(fields) = v.as_object_mut() {
+            fields.remove("git");
+        }
     }
     v.to_string()
 }
@@ -660,13 +663,13 @@ mod tests {
                 .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
         };
         let sources = ["src", "core", "Cargo.toml", "Cargo.lock", "build.rs"];
-        let Some(tree) =
-            git(&[&["add", "--"][..], &sources[..]].concat()).and_then(|_| git(&["write-tree"]))
-        else {
+        let tree =
+            git(&[&["add", "--"][..], &sources[..]].concat()).and_then(|_| git(&["write-tree"]));
+        let _ = std::fs::remove_file(&index);
+        let Some(tree) = tree else {
             println!("not a git checkout: no sources tree to compare");
             return;
         };
-        let _ = std::fs::remove_file(&index);
         let version = code_version();
         assert_eq!(version["sources"], tree[..12]);
         let maker: serde_json::Value = serde_json::from_str(&checkpoint_maker()).unwrap();

@@ -348,18 +348,24 @@ impl Claim {
 
     /// A run's value for the claim, higher meaning better for it (so that one probability of
     /// improvement decides every claim): minus the episodes to the threshold, a run that never
-    /// reached it (censored) behind every run that did and tied with the others; the average
-    /// reward; minus the variance. A failed run is worst.
+    /// reached it (censored) behind every run that did and tied with the others (a run that
+    /// diverged counts as reached if it reached the threshold first); the average reward; minus
+    /// the variance. A failed run, or a value that is not a number, is worst.
     fn value(self, failed: bool, m: &RunMetrics) -> f64 {
         if failed && self != Claim::Sooner {
             return f64::NEG_INFINITY;
         }
-        match self {
+        let v = match self {
             Claim::Sooner => m
                 .episodes_to_threshold
                 .map_or(f64::NEG_INFINITY, |e| -(e as f64)),
             Claim::HigherReward => m.average_reward,
             Claim::LowerVariance => -m.reward_variance,
+        };
+        if v.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            v
         }
     }
 
@@ -373,6 +379,10 @@ impl Claim {
         }
     }
 }
+
+/// Fewest runs on each side for a verdict: below it the bootstrap interval of a probability
+/// of improvement is too coarse to decide anything (one run against one gives 0 or 1 exactly).
+const MIN_RUNS_FOR_VERDICT: usize = 5;
 
 /// What an interval of P(AERDPG better) says: above 0.5 the claim holds, below it the other
 /// algorithm is better, across it the runs cannot tell.
@@ -456,17 +466,20 @@ fn verdicts(
                 let paper = super::paper::table2(Algorithm::Aerdpg, a.p)
                     .zip(super::paper::table2(other, a.p))
                     .map(|(pa, po)| claim.paper(pa, po));
+                let decision = if x.len().min(y.len()) < MIN_RUNS_FOR_VERDICT {
+                    "too few runs"
+                } else {
+                    verdict(lo, hi)
+                };
+                let digits = if claim == Claim::Sooner { 0 } else { 2 };
                 let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
                     let ahead = if ahead {
                         "AERDPG ahead"
                     } else {
                         "the other ahead"
                     };
-                    format!(
-                        "{} vs {} ({ahead})",
-                        pretty(Some(pa), 2),
-                        pretty(Some(po), 2)
-                    )
+                    let (pa, po) = (pretty(Some(pa), digits), pretty(Some(po), digits));
+                    format!("{pa} vs {po} ({ahead})")
                 });
                 let mut row = settings.pretty(&a.key, a.p);
                 row.extend([
@@ -481,7 +494,7 @@ fn verdicts(
                         x.len(),
                         y.len()
                     ),
-                    verdict(lo, hi).to_string(),
+                    decision.to_string(),
                 ]);
                 t.pretty.push(row);
                 let mut r = settings.raw(&a.key, a.p);
@@ -500,7 +513,7 @@ fn verdicts(
                     raw(Some(hi)),
                     x.len().to_string(),
                     y.len().to_string(),
-                    verdict(lo, hi).to_string(),
+                    decision.to_string(),
                 ]);
                 t.raw.push(r);
             }
@@ -514,10 +527,16 @@ fn verdicts(
          PER-DDPG, with the paper's own two numbers, and from our runs the probability that an AERDPG run is better by the \
          claim's measure than a run of the other (the Mann-Whitney statistic over all pairs of runs, ties one half): \
          fewer episodes to {} (a run that never reaches it is behind every run that does: censored, not dropped), a higher \
-         average reward, a lower reward variance (both over the late stage, as in Table 2); a failed run is worst. \
-         {pct} percentile intervals from {} bootstrap resamples, each algorithm's runs resampled on their own. The claim \
-         holds when the interval lies above 0.5, does not hold when it lies below, and is not resolved when it spans 0.5.\n\n",
-        cfg.threshold, cfg.bootstrap_reps
+         average reward, a lower reward variance (both over the late stage, as in Table 2); a failed run is worst on \
+         reward and variance. {pct} percentile intervals from {} bootstrap resamples, each algorithm's runs resampled on \
+         their own. The claim holds when the interval lies above 0.5, does not hold when it lies below, and is not resolved \
+         when it spans 0.5; with fewer than {} runs on a side there are too few runs to decide. The level is per claim: \
+         of {} claims decided at {pct} each, about {:.1} may be decided wrongly by chance.\n\n",
+        cfg.threshold,
+        cfg.bootstrap_reps,
+        MIN_RUNS_FOR_VERDICT,
+        t.pretty.len(),
+        t.pretty.len() as f64 * (1.0 - cfg.confidence)
     );
     Ok(t.write_all(
         out,
@@ -758,6 +777,10 @@ mod tests {
             0.625
         );
         let good = run(Some(600), -20.0, 30.0);
+        let not_a_number = run(Some(600), f64::NAN, f64::NAN);
+        for claim in [Claim::HigherReward, Claim::LowerVariance] {
+            assert_eq!(claim.value(false, &not_a_number), f64::NEG_INFINITY);
+        }
         for claim in [Claim::HigherReward, Claim::LowerVariance] {
             assert!(claim.value(true, &good) < claim.value(false, &run(None, -1e9, 1e12)));
         }

@@ -17,8 +17,9 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     /// a direct kernel of matrixmultiply's arithmetic (the same bits).
     ///
     /// # Safety
-    /// The operands' pointers must address matrices of their shapes and strides, and `c` must
-    /// not overlap `a` or `b`.
+    /// The operands' pointers must address matrices of their shapes and strides, and the span
+    /// of `c` (from its first to its last element, gaps included) must not overlap the spans
+    /// of `a` or `b`.
     unsafe fn gemm_raw(
         alpha: Self,
         a: Operand<Self>,

@@ -1,7 +1,7 @@
 //! Products with one small size (the K = 7 and K = 2 input layers, their weight gradients,
-//! the 256 -> 1 head's gradients), computed directly: matrixmultiply packs both operands and
-//! runs a 16 x 32 micro-kernel, which at these shapes spends most of its time in packing,
-//! masked edge tiles and call overhead.
+//! the 256 -> 1 and 256 -> 2 heads forward and backward), computed directly: matrixmultiply
+//! packs both operands and runs a 16 x 32 micro-kernel, which at these shapes spends most of
+//! its time in packing, masked edge tiles and call overhead (`auvtrack bench gemm` compares).
 //!
 //! The arithmetic is matrixmultiply's FMA kernels' exactly, so results are unchanged bit for
 //! bit: every element is a fused multiply-add chain over k in ascending order from +0, then
@@ -57,7 +57,7 @@ pub(crate) unsafe fn try_small(
 enum ALayout {
     /// Contiguous columns, read in place.
     Columns,
-    /// Contiguous rows, transposed into a scratch.
+    /// Contiguous rows, transposed 16 x 16 in registers by the kernel.
     Rows,
     /// Any other layout with K <= `MAX_COPIED_K`, copied element by element.
     Copied,
@@ -65,7 +65,9 @@ enum ALayout {
 
 /// A as the kernels read it: slices of its columns or of its rows, with their stride.
 enum Lines<'a> {
+    /// Column kk at `[kk * stride..]`.
     Columns(&'a [f32], usize),
+    /// Row i at `[i * stride..]`.
     Rows(&'a [f32], usize),
 }
 
