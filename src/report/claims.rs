@@ -324,6 +324,19 @@ pub fn write(
     Ok(md)
 }
 
+/// An empty table whose first columns name the cells' settings and p (and the algorithm, when
+/// `algorithm`).
+fn cell_table(cells: &[CellRuns], algorithm: bool) -> (CellColumns, Table) {
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let columns = CellColumns::of(&keys, algorithm);
+    let t = Table {
+        headers: columns.headers(),
+        csv_headers: columns.csv_headers(),
+        ..Table::default()
+    };
+    (columns, t)
+}
+
 /// One of the paper's Table 2 claims for AERDPG against another algorithm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Claim {
@@ -406,13 +419,7 @@ fn verdicts(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let settings = CellColumns::of(&keys, false);
-    let mut t = Table {
-        headers: settings.headers(),
-        csv_headers: settings.csv_headers(),
-        ..Table::default()
-    };
+    let (settings, mut t) = cell_table(cells, false);
     t.headers.extend([
         "AERDPG ...".to_string(),
         "than".into(),
@@ -584,13 +591,7 @@ fn over_reference(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let columns = CellColumns::of(&keys, true);
-    let mut t = Table {
-        headers: columns.headers(),
-        csv_headers: columns.csv_headers(),
-        ..Table::default()
-    };
+    let (columns, mut t) = cell_table(cells, true);
     t.headers
         .push(format!("P(setting > {}) [{pct} CI]", cfg.reference));
     t.csv_headers
