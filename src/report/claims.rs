@@ -292,9 +292,9 @@ pub fn write(
         for o in others {
             match o {
                 Some(o) => {
-                    let (cell, values) = improvement(c, o, cfg, &mut rng);
-                    row.push(cell);
-                    r.extend(values);
+                    let i = Improvement::of(&c.scores(), &o.scores(), cfg, &mut rng);
+                    r.extend(i.raw());
+                    row.push(i.cell);
                 }
                 None => {
                     row.push("n/a".into());
@@ -461,22 +461,14 @@ fn verdicts(
                         .collect()
                 };
                 let (x, y) = (values(a), values(o));
-                let p_better = probability_of_improvement(&x, &y);
-                let (lo, hi) = bootstrap_ci2(
-                    &x,
-                    &y,
-                    probability_of_improvement,
-                    cfg.bootstrap_reps,
-                    cfg.confidence,
-                    rng,
-                );
+                let better = Improvement::of(&x, &y, cfg, rng);
                 let paper = super::paper::table2(Algorithm::Aerdpg, a.p)
                     .zip(super::paper::table2(other, a.p))
                     .map(|(pa, po)| claim.paper(pa, po));
                 let decision = if x.len().min(y.len()) < MIN_RUNS_FOR_VERDICT {
                     "too few runs"
                 } else {
-                    verdict(lo, hi)
+                    verdict(better.lo, better.hi)
                 };
                 let digits = if claim == Claim::Sooner { 0 } else { 2 };
                 let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
@@ -493,14 +485,7 @@ fn verdicts(
                     claim.text(cfg.threshold),
                     other.label().to_string(),
                     paper_text,
-                    format!(
-                        "{} [{}, {}] ({} vs {} runs)",
-                        pretty(Some(p_better), 2),
-                        pretty(Some(lo), 2),
-                        pretty(Some(hi), 2),
-                        x.len(),
-                        y.len()
-                    ),
+                    better.cell.clone(),
                     decision.to_string(),
                 ]);
                 t.pretty.push(row);
@@ -515,9 +500,9 @@ fn verdicts(
                     raw(pa),
                     raw(po),
                     ahead,
-                    raw(Some(p_better)),
-                    raw(Some(lo)),
-                    raw(Some(hi)),
+                ]);
+                r.extend(better.raw());
+                r.extend([
                     x.len().to_string(),
                     y.len().to_string(),
                     decision.to_string(),
@@ -553,33 +538,42 @@ fn verdicts(
     )?)
 }
 
-/// The probability that a run of `x` scores higher than a run of `y`, with its interval: the
-/// table cell and the three CSV values.
-fn improvement(
-    x: &CellRuns,
-    y: &CellRuns,
-    cfg: &ReportConfig,
-    rng: &mut RunRng,
-) -> (String, [String; 3]) {
-    let (a, b) = (x.scores(), y.scores());
-    let poi = probability_of_improvement(&a, &b);
-    let (lo, hi) = bootstrap_ci2(
-        &a,
-        &b,
-        probability_of_improvement,
-        cfg.bootstrap_reps,
-        cfg.confidence,
-        rng,
-    );
-    let cell = format!(
-        "{} [{}, {}] ({} vs {} runs)",
-        pretty(Some(poi), 2),
-        pretty(Some(lo), 2),
-        pretty(Some(hi), 2),
-        a.len(),
-        b.len()
-    );
-    (cell, [raw(Some(poi)), raw(Some(lo)), raw(Some(hi))])
+/// The probability that a run with values `a` is better than one with values `b` (higher is
+/// better), with its interval.
+struct Improvement {
+    p: f64,
+    lo: f64,
+    hi: f64,
+    /// The table cell: "p [lo, hi] (n vs m runs)".
+    cell: String,
+}
+
+impl Improvement {
+    fn of(a: &[f64], b: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
+        let p = probability_of_improvement(a, b);
+        let (lo, hi) = bootstrap_ci2(
+            a,
+            b,
+            probability_of_improvement,
+            cfg.bootstrap_reps,
+            cfg.confidence,
+            rng,
+        );
+        let cell = format!(
+            "{} [{}, {}] ({} vs {} runs)",
+            pretty(Some(p), 2),
+            pretty(Some(lo), 2),
+            pretty(Some(hi), 2),
+            a.len(),
+            b.len()
+        );
+        Self { p, lo, hi, cell }
+    }
+
+    /// The three CSV values.
+    fn raw(&self) -> [String; 3] {
+        [raw(Some(self.p)), raw(Some(self.lo)), raw(Some(self.hi))]
+    }
 }
 
 /// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
@@ -607,9 +601,10 @@ fn over_reference(
         }) else {
             continue;
         };
-        let (cell, values) = improvement(c, base, cfg, rng);
+        let i = Improvement::of(&c.scores(), &base.scores(), cfg, rng);
+        let values = i.raw();
         let mut row = columns.pretty(&c.key, c.p);
-        row.push(cell);
+        row.push(i.cell);
         t.pretty.push(row);
         let mut r = columns.raw(&c.key, c.p);
         r.extend(values);
