@@ -205,12 +205,22 @@ fn rows(
             let v: Vec<f64> = g.seeds.iter().filter_map(|e| m(&e.report)).collect();
             let (lo, hi) = bootstrap_ci(&v, mean, cfg.bootstrap_reps, cfg.confidence, rng);
             let mu = if v.is_empty() { None } else { Some(mean(&v)) };
-            row.push(format!(
-                "{} [{}, {}]",
-                pretty(mu, *d),
-                pretty(Some(lo), *d),
-                pretty(Some(hi), *d)
-            ));
+            // A settling time exists only for seeds that settle: say over how many.
+            let over = if v.len() < g.seeds.len() {
+                format!(" ({} of {} seeds)", v.len(), g.seeds.len())
+            } else {
+                String::new()
+            };
+            row.push(if v.is_empty() {
+                format!("n/a{over}")
+            } else {
+                format!(
+                    "{} [{}, {}]{over}",
+                    pretty(mu, *d),
+                    pretty(Some(lo), *d),
+                    pretty(Some(hi), *d)
+                )
+            });
             r.extend([raw(mu), raw(Some(lo)), raw(Some(hi))]);
         }
         table.pretty.push(row);
@@ -302,7 +312,7 @@ pub fn report(
         let intro = format!(
             "# Table 3: static target (p = 0)\n\nActors trained at p = 0, deterministic policy from the evaluation start (1 m at 45 degrees, upper left), \
              sensor noise on, {} episodes per controller; settling time = first time after which |x| stays within 2 % of |x_0| \
-             (mean over the episodes that settle), overshoot past zero, steady-state error = mean |x| over the last 50 samples.\n\n",
+             (mean over the episodes that settle; a mean over seeds names how many seeds have a value), overshoot past zero, steady-state error = mean |x| over the last 50 samples.\n\n",
             base.eval.episodes
         );
         md += &t.write_all(experiment_dir, "table3", &intro, "Table 3")?;

@@ -213,16 +213,19 @@ fn digits_for(span: f64) -> usize {
     }
 }
 
-/// A tick label with `digits` decimals, never "-0".
+/// A tick label with at most `digits` decimals, as a reader writes it: no trailing zeros
+/// ("2", "0.1", not "2.0", "0.10") and never "-0".
 fn tick(v: f64, digits: usize) -> String {
     let s = format!("{v:.digits$}");
-    if s.trim_start_matches('-')
-        .chars()
-        .all(|c| c == '0' || c == '.')
-    {
-        s.trim_start_matches('-').to_string()
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
     } else {
-        s
+        &s
+    };
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
     }
 }
 
@@ -330,4 +333,21 @@ pub fn learning_curves(
         &panels,
         &axes,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn ticks_read_as_written_by_hand() {
+        assert_eq!(tick(200.0, 0), "200");
+        assert_eq!(tick(2.0, 1), "2");
+        assert_eq!(tick(0.1, 2), "0.1");
+        assert_eq!(tick(-0.25, 2), "-0.25");
+        assert_eq!(tick(-0.001, 2), "0");
+        assert_eq!(tick(-0.0, 0), "0");
+        assert_eq!(tick(-40.0, 0), "-40");
+        assert_eq!(tick(1500.0, 0), "1500");
+    }
 }
