@@ -25,7 +25,7 @@ def schedule_label(alpha: dict) -> str:
         return f"linear {a:g}->{b:g}, episodes {alpha['begin_episode']}-{alpha['end_episode']}"
     if shape == "step":
         return f"step {a:g}->{b:g} at episode {alpha['end_episode']}"
-    return f"exponential {a:g}->{b:g}, tau {alpha['time_constant']:g}"
+    return f"exponential {a:g}->{b:g} from episode {alpha['begin_episode']}, tau {alpha['time_constant']:g}"
 
 
 def runs(results: str | pathlib.Path) -> pl.DataFrame:
