@@ -8,7 +8,7 @@ use plotters::prelude::*;
 
 use super::cells::cells;
 use super::runs::{curves, RunInfo};
-use super::stats::{bootstrap_ci, mean};
+use super::stats::{bootstrap_ci, iqm, mean};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
@@ -64,15 +64,16 @@ pub fn smooth(v: &[f64], w: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Per-episode mean and bootstrap interval across the seeds' curves.
+/// Per-episode IQM and its bootstrap interval across the seeds' curves (rliable's
+/// sample-efficiency curves): one diverging seed would otherwise carry a mean off the scale.
 pub fn band(curves: &[Vec<f64>], cfg: &ReportConfig, rng: &mut RunRng) -> Vec<(f64, f64, f64)> {
     let len = curves.iter().map(Vec::len).min().unwrap_or(0);
     let reps = cfg.bootstrap_reps.min(1000);
     (0..len)
         .map(|e| {
             let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();
-            let (lo, hi) = bootstrap_ci(&at, mean, reps, cfg.confidence, rng);
-            (mean(&at), lo, hi)
+            let (lo, hi) = bootstrap_ci(&at, iqm, reps, cfg.confidence, rng);
+            (iqm(&at), lo, hi)
         })
         .collect()
 }
@@ -171,7 +172,9 @@ where
             let line = b.points.iter().enumerate().map(|(i, p)| (x(i), clip(p.0)));
             let color = b.color;
             chart
-                .draw_series(LineSeries::new(line, color.stroke_width(2)))
+                // Width 1: the bitmap backend draws a wider polyline with miter joins, which at the
+                // sharp reversals of a noisy curve become spikes through the axes.
+                .draw_series(LineSeries::new(line, color.stroke_width(1)))
                 .map_err(err)?
                 .label(b.label.clone())
                 .legend(move |(x, y)| {
@@ -317,7 +320,10 @@ pub fn learning_curves(
             bands,
         });
     }
-    let label = format!("return, trailing {}-episode mean", cfg.window);
+    let label = format!(
+        "return, trailing {}-episode mean (IQM of seeds)",
+        cfg.window
+    );
     let axes = Axes {
         x_label: "episode",
         x_step: 1.0,
@@ -337,7 +343,27 @@ pub fn learning_curves(
 
 #[cfg(test)]
 mod tests {
-    use super::tick;
+    use super::{band, tick};
+    use crate::report::ReportConfig;
+    use crate::rng::RunRng;
+
+    #[test]
+    fn a_diverging_seed_does_not_carry_the_learning_curve_off_the_scale() {
+        // Four seeds, one diverged at episode 1: the IQM drops the outer value of each end.
+        let curves = vec![
+            vec![-30.0, -30.0],
+            vec![-32.0, -32.0],
+            vec![-34.0, -34.0],
+            vec![-36.0, -1e6],
+        ];
+        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(0);
+        let points = band(&curves, &ReportConfig::default(), &mut rng);
+        assert_eq!(points[0].0, -33.0);
+        assert_eq!(points[1].0, -33.0);
+        for (centre, lo, hi) in points {
+            assert!(lo <= centre && centre <= hi && lo >= -1e6 && hi <= -30.0);
+        }
+    }
 
     #[test]
     fn ticks_read_as_written_by_hand() {
