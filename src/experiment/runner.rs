@@ -360,8 +360,9 @@ pub fn run_all(
     todo.sort_by_key(|r| r.config.seed);
     let left = |r: &PlannedRun| {
         let c = &r.config;
-        updates_between(c, resume_episode(exp_dir, &r.id), c.train.episodes)
-            + c.train.episodes as u64
+        let from = resume_episode(exp_dir, &r.id);
+        updates_between(c, from, c.train.episodes)
+            + (c.train.episodes - from.min(c.train.episodes)) as u64
     };
     let total_work: u64 = todo.iter().map(|r| left(r)).sum();
 
@@ -463,7 +464,14 @@ pub fn run_all(
                 bar.set_prefix(run.label());
                 bar.set_position(from as u64);
                 let run_started = Mutex::new(Instant::now());
+                let first_episode_seen = AtomicBool::new(false);
                 let on_episode = |r: &EpisodeRecord| {
+                    if !first_episode_seen.swap(true, Ordering::Relaxed) && r.episode < from {
+                        // The checkpoint counted in the total was not used: that work is redone.
+                        overall.inc_length(
+                            updates_between(cfg, r.episode, from) + (from - r.episode) as u64,
+                        );
+                    }
                     bar.set_position(r.episode as u64 + 1);
                     bar.set_message(format!("R {:>9.2}  R_f {:>9.2}", r.return_, r.return_final));
                     overall.inc(r.updates as u64 + 1);
