@@ -85,6 +85,12 @@ pub fn updates_between(cfg: &Config, from: usize, to: usize) -> u64 {
     ((learning(to) - learning(from)) * cfg.train.updates_per_step) as u64
 }
 
+/// Progress units of `cfg`'s training episodes `from..to`: their learner updates and one per
+/// episode (what the sweep's progress bar advances by after each episode).
+fn progress_between(cfg: &Config, from: usize, to: usize) -> u64 {
+    updates_between(cfg, from, to) + to.saturating_sub(from) as u64
+}
+
 /// The episode a run continues from: its checkpoint's, or 0.
 pub fn resume_episode(experiment_dir: &Path, id: &str) -> usize {
     checkpoint::next_episode(&checkpoint_path(experiment_dir, id)).unwrap_or(0)
@@ -358,13 +364,13 @@ pub fn run_all(
         }
     }
     todo.sort_by_key(|r| r.config.seed);
-    let left = |r: &PlannedRun| {
-        let c = &r.config;
-        let from = resume_episode(exp_dir, &r.id);
-        updates_between(c, from, c.train.episodes)
-            + (c.train.episodes - from.min(c.train.episodes)) as u64
-    };
-    let total_work: u64 = todo.iter().map(|r| left(r)).sum();
+    let total_work: u64 = todo
+        .iter()
+        .map(|r| {
+            let from = resume_episode(exp_dir, &r.id).min(r.config.train.episodes);
+            progress_between(&r.config, from, r.config.train.episodes)
+        })
+        .sum();
 
     let multi = MultiProgress::with_draw_target(if opts.progress {
         ProgressDrawTarget::stderr()
@@ -468,9 +474,7 @@ pub fn run_all(
                 let on_episode = |r: &EpisodeRecord| {
                     if !first_episode_seen.swap(true, Ordering::Relaxed) && r.episode < from {
                         // The checkpoint counted in the total was not used: that work is redone.
-                        overall.inc_length(
-                            updates_between(cfg, r.episode, from) + (from - r.episode) as u64,
-                        );
+                        overall.inc_length(progress_between(cfg, r.episode, from));
                     }
                     bar.set_position(r.episode as u64 + 1);
                     bar.set_message(format!("R {:>9.2}  R_f {:>9.2}", r.return_, r.return_final));
@@ -490,7 +494,8 @@ pub fn run_all(
                         if last.elapsed() >= plain.interval {
                             *last = Instant::now();
                             let pct =
-                                100.0 * overall.position() as f64 / total_work.max(1) as f64;
+                                100.0 * overall.position() as f64
+                                    / overall.length().unwrap_or(total_work).max(1) as f64;
                             let eta = overall.eta().as_secs();
                             eprintln!(
                                 "[{:>6.0} s] {pct:5.1}% of the updates, ETA {}m{:02}s; {} ep {}/{} R_f {:.2}",
