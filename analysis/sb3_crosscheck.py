@@ -152,8 +152,9 @@ def summary(out: pathlib.Path, ours: pathlib.Path) -> str:
     )
     lines = [
         "| learner | runs | reached -40 | episodes to -40 (median of those reaching it) "
-        "| late median R_f, median [min, max] | late collapses | steady-state mean abs y, z (m) |",
-        "|---|---|---|---|---|---|---|",
+        "| late median R_f, median [min, max] | late collapses | steady-state mean abs y (m), median [min, max] "
+        "| steady-state mean abs z (m), median [min, max] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for frame, root in [(peer, out), (own, ours)]:
         for learner in frame["learner"].unique(maintain_order=True):
@@ -167,7 +168,8 @@ def summary(out: pathlib.Path, ours: pathlib.Path) -> str:
                 f"| {reached.median() if reached.len() else 'never'} "
                 f"| {late.median():.1f} [{late.min():.1f}, {late.max():.1f}] "
                 f"| {int(g['late_collapse'].sum())}/{g.height} "
-                f"| {np.mean(ys):.3f}, {np.mean(zs):.3f} |"
+                f"| {np.median(ys):.3f} [{min(ys):.3f}, {max(ys):.3f}] "
+                f"| {np.median(zs):.3f} [{min(zs):.3f}, {max(zs):.3f}] |"
             )
     return "\n".join(lines)
 
