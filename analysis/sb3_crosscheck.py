@@ -144,6 +144,11 @@ def summary(out: pathlib.Path, ours: pathlib.Path) -> str:
         e = pl.read_parquet(run / "eval.parquet").filter(pl.col("p") == 0.0)
         return e["steady_state_error_y"].mean(), e["steady_state_error_z"].mean()
 
+    def spread(values, digits: int) -> str:
+        """median [min, max] over the runs."""
+        v = np.asarray(values, dtype=float)
+        return f"{np.median(v):.{digits}f} [{v.min():.{digits}f}, {v.max():.{digits}f}]"
+
     peer = pl.read_csv(out / "runs.csv").with_columns(pl.col("variant").alias("learner"))
     own = (
         pl.read_csv(ours / "runs.csv")
@@ -166,10 +171,9 @@ def summary(out: pathlib.Path, ours: pathlib.Path) -> str:
                 f"| {learner} | {g.height} (seeds {', '.join(map(str, g['seed']))}) "
                 f"| {reached.len()}/{g.height} "
                 f"| {reached.median() if reached.len() else 'never'} "
-                f"| {late.median():.1f} [{late.min():.1f}, {late.max():.1f}] "
+                f"| {spread(late, 1)} "
                 f"| {int(g['late_collapse'].sum())}/{g.height} "
-                f"| {np.median(ys):.3f} [{min(ys):.3f}, {max(ys):.3f}] "
-                f"| {np.median(zs):.3f} [{min(zs):.3f}, {max(zs):.3f}] |"
+                f"| {spread(ys, 3)} | {spread(zs, 3)} |"
             )
     return "\n".join(lines)
 
