@@ -1145,6 +1145,99 @@ mod portable {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
+    struct Avx2;
+
+    #[cfg(target_arch = "x86_64")]
+    impl Chunk for Avx2 {
+        #[inline(always)]
+        unsafe fn sums(at: &Tile, bt: &Tile, t: &mut Block) {
+            sums_avx2(at, bt, t)
+        }
+
+        #[inline(always)]
+        unsafe fn add(acc: &mut Block, t: &Block) {
+            add_avx2(acc, t)
+        }
+    }
+
+    /// AVX2 version of `model::add` over a block (see [`add_avx512`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn add_avx2(acc: &mut Block, t: &Block) {
+        use std::arch::x86_64::*;
+        let sign = _mm256_set1_ps(-0.0);
+        let min_normal = _mm256_set1_ps(f32::MIN_POSITIVE);
+        for (ar, tr) in acc.iter_mut().zip(t) {
+            for h in [0, 8] {
+                let x = _mm256_loadu_ps(ar.as_ptr().add(h));
+                let y = _mm256_loadu_ps(tr.as_ptr().add(h));
+                let s = _mm256_add_ps(x, y);
+                let s = _mm256_blendv_ps(s, y, _mm256_cmp_ps::<_CMP_UNORD_Q>(y, y));
+                let s = _mm256_blendv_ps(s, x, _mm256_cmp_ps::<_CMP_UNORD_Q>(x, x));
+                // FTZ: |s| < 2^-126 keeps only its sign (zeros are unchanged)
+                let tiny = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_andnot_ps(sign, s), min_normal);
+                let s = _mm256_blendv_ps(s, _mm256_and_ps(s, sign), tiny);
+                _mm256_storeu_ps(ar.as_mut_ptr().add(h), s);
+            }
+        }
+    }
+
+    /// AVX2 version of [`Generic::sums`]: 16 columns in two registers, two rows
+    /// (eight independent FMA chains) at a time, operands widened to f32 first.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sums_avx2(at: &Tile, bt: &Tile, t: &mut Block) {
+        use std::arch::x86_64::*;
+        let high = _mm256_set1_epi32(0xffff_0000u32 as i32);
+        // Widening 8 pairs to f32 is a shift (even k) or a mask (odd k).
+        let split = |tile: &Tile, even: &mut Block, odd: &mut Block| {
+            for (r, row) in tile.0.iter().enumerate() {
+                for h in [0, 8] {
+                    let x = _mm256_loadu_si256(row.as_ptr().add(h) as *const __m256i);
+                    let e = _mm256_castsi256_ps(_mm256_slli_epi32::<16>(x));
+                    let o = _mm256_castsi256_ps(_mm256_and_si256(x, high));
+                    _mm256_storeu_ps(even[r].as_mut_ptr().add(h), e);
+                    _mm256_storeu_ps(odd[r].as_mut_ptr().add(h), o);
+                }
+            }
+        };
+        let (mut ae, mut ao): (Block, Block) = ([[0.0; 16]; 16], [[0.0; 16]; 16]);
+        let (mut be, mut bo): (Block, Block) = ([[0.0; 16]; 16], [[0.0; 16]; 16]);
+        split(at, &mut ae, &mut ao);
+        split(bt, &mut be, &mut bo);
+        for r in (0..16).step_by(2) {
+            // [row][half] accumulators of the even and of the odd chain
+            let mut e = [[_mm256_setzero_ps(); 2]; 2];
+            let mut o = [[_mm256_setzero_ps(); 2]; 2];
+            for p in 0..16 {
+                let b_even = [
+                    _mm256_loadu_ps(be[p].as_ptr()),
+                    _mm256_loadu_ps(be[p].as_ptr().add(8)),
+                ];
+                let b_odd = [
+                    _mm256_loadu_ps(bo[p].as_ptr()),
+                    _mm256_loadu_ps(bo[p].as_ptr().add(8)),
+                ];
+                for d in 0..2 {
+                    let a_even = _mm256_set1_ps(ae[r + d][p]);
+                    let a_odd = _mm256_set1_ps(ao[r + d][p]);
+                    for h in 0..2 {
+                        e[d][h] = _mm256_fmadd_ps(a_even, b_even[h], e[d][h]);
+                        o[d][h] = _mm256_fmadd_ps(a_odd, b_odd[h], o[d][h]);
+                    }
+                }
+            }
+            for d in 0..2 {
+                for h in 0..2 {
+                    // x86 gives the default NaN 0xFFC00000 for inf - inf already.
+                    let s = _mm256_add_ps(e[d][h], o[d][h]);
+                    _mm256_storeu_ps(t[r + d].as_mut_ptr().add(8 * h), s);
+                }
+            }
+        }
+    }
+
     #[inline(always)]
     unsafe fn gemm_body<K: Chunk>(
         a: &PackedA,
@@ -1221,7 +1314,7 @@ mod portable {
         csc: usize,
         accumulate: bool,
     ) {
-        gemm_body::<Generic>(a, b, c, rsc, csc, accumulate)
+        gemm_body::<Avx2>(a, b, c, rsc, csc, accumulate)
     }
 
     pub fn gemm_generic(

@@ -425,8 +425,9 @@ mod tests {
             .collect()
     }
 
-    /// Every product the kernel takes equals matrixmultiply's FMA kernels bit for bit (and
-    /// leaves the gaps between C's lines alone); a product it declines is left untouched.
+    /// Every product the kernel takes equals a scalar evaluation of its chains and
+    /// matrixmultiply's FMA kernels bit for bit (and leaves the gaps between C's lines alone);
+    /// a product it declines is left untouched.
     #[test]
     fn small_products_equal_matrixmultiply_bit_for_bit() {
         #[cfg(target_arch = "x86_64")]
@@ -483,13 +484,38 @@ mod tests {
             };
             if took {
                 taken += 1;
-                let same = want
-                    .iter()
-                    .zip(&got)
-                    .all(|(x, y)| x.to_bits() == y.to_bits());
-                assert!(
-                    same,
+                let at = |i: usize, j: usize, rs: usize, cs: usize| i * rs + j * cs;
+                let chains = |i: usize, j: usize| {
+                    (0..k).fold(0f32, |s, kk| {
+                        a[at(i, kk, rsa, csa)].mul_add(b[at(kk, j, rsb, csb)], s)
+                    })
+                };
+                let mut reference = c0.clone();
+                for i in 0..m {
+                    for j in 0..n {
+                        let y = &mut reference[at(i, j, rsc, csc)];
+                        *y = if beta == 1.0 {
+                            *y + chains(i, j)
+                        } else {
+                            chains(i, j)
+                        };
+                    }
+                }
+                let case = format!(
                     "{m}x{k}x{n}, A ({rsa},{csa}), B ({rsb},{csb}), C ({rsc},{csc}), beta {beta}"
+                );
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&reference), bits(&got), "the chains, {case}");
+                // matrixmultiply's AVX2 kernel computes edge tiles into a zeroed buffer,
+                // fma(1, chain, +0), which turns a -0 chain (a negative product that
+                // underflowed) into +0 before C is added; its AVX-512 kernel keeps the sign.
+                let zero_sign_lost = !is_x86_feature_detected!("avx512f");
+                let agrees = |x: &f32, y: &f32| {
+                    x.to_bits() == y.to_bits() || (zero_sign_lost && *x == 0.0 && *y == 0.0)
+                };
+                assert!(
+                    want.iter().zip(&got).all(|(x, y)| agrees(x, y)),
+                    "matrixmultiply, {case}"
                 );
             } else {
                 declined += 1;
