@@ -131,8 +131,10 @@ fn assert_run_files(spec: &str, want: &[(&str, &str)], what: &str) {
 
 #[test]
 fn the_f32_path_computes_what_it_computed_before_bf16() {
-    if !std::arch::is_x86_feature_detected!("avx512f") {
-        eprintln!("skipped: the stored bytes were made with matrixmultiply's AVX-512 kernel");
+    if !std::arch::is_x86_feature_detected!("fma") {
+        eprintln!(
+            "skipped: without FMA matrixmultiply rounds every product; the stored bytes are fused"
+        );
         return;
     }
     assert_run_files(SPEC, &F32_BEFORE, "the pre-bf16 code");
@@ -140,8 +142,10 @@ fn the_f32_path_computes_what_it_computed_before_bf16() {
 
 #[test]
 fn the_bf16_path_computes_what_it_computed_for_the_precision_study() {
-    if !std::arch::is_x86_feature_detected!("avx512f") {
-        eprintln!("skipped: the small f32 layers of the stored bytes used matrixmultiply's AVX-512 kernel");
+    if !std::arch::is_x86_feature_detected!("fma") {
+        eprintln!(
+            "skipped: without FMA matrixmultiply rounds every product; the stored bytes are fused"
+        );
         return;
     }
     let spec = SPEC.replace("batch_size = 32", "batch_size = 32\nprecision = \"bf16\"");
