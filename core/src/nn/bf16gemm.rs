@@ -1189,23 +1189,25 @@ mod portable {
     #[target_feature(enable = "avx2,fma")]
     unsafe fn sums_avx2(at: &Tile, bt: &Tile, t: &mut Block) {
         use std::arch::x86_64::*;
+        use std::mem::MaybeUninit;
         let high = _mm256_set1_epi32(0xffff_0000u32 as i32);
         // Widening 8 pairs to f32 is a shift (even k) or a mask (odd k).
-        let split = |tile: &Tile, even: &mut Block, odd: &mut Block| {
+        // The four blocks are written in full before they are read: zeroing them
+        // first would cost as many stores as the widening itself.
+        let mut blocks = [MaybeUninit::<Block>::uninit(); 4];
+        for (tile, [even, odd]) in [at, bt].into_iter().zip(blocks.as_chunks_mut::<2>().0) {
+            let (even, odd) = (even.as_mut_ptr() as *mut f32, odd.as_mut_ptr() as *mut f32);
             for (r, row) in tile.0.iter().enumerate() {
                 for h in [0, 8] {
                     let x = _mm256_loadu_si256(row.as_ptr().add(h) as *const __m256i);
                     let e = _mm256_castsi256_ps(_mm256_slli_epi32::<16>(x));
                     let o = _mm256_castsi256_ps(_mm256_and_si256(x, high));
-                    _mm256_storeu_ps(even[r].as_mut_ptr().add(h), e);
-                    _mm256_storeu_ps(odd[r].as_mut_ptr().add(h), o);
+                    _mm256_storeu_ps(even.add(16 * r + h), e);
+                    _mm256_storeu_ps(odd.add(16 * r + h), o);
                 }
             }
-        };
-        let (mut ae, mut ao): (Block, Block) = ([[0.0; 16]; 16], [[0.0; 16]; 16]);
-        let (mut be, mut bo): (Block, Block) = ([[0.0; 16]; 16], [[0.0; 16]; 16]);
-        split(at, &mut ae, &mut ao);
-        split(bt, &mut be, &mut bo);
+        }
+        let [ae, ao, be, bo] = blocks.each_ref().map(|b| b.assume_init_ref());
         for r in (0..16).step_by(2) {
             // [row][half] accumulators of the even and of the odd chain
             let mut e = [[_mm256_setzero_ps(); 2]; 2];
