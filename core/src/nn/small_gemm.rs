@@ -509,7 +509,10 @@ mod tests {
                 // matrixmultiply's AVX2 kernel computes edge tiles into a zeroed buffer,
                 // fma(1, chain, +0), which turns a -0 chain (a negative product that
                 // underflowed) into +0 before C is added; its AVX-512 kernel keeps the sign.
+                #[cfg(target_arch = "x86_64")]
                 let zero_sign_lost = !is_x86_feature_detected!("avx512f");
+                #[cfg(not(target_arch = "x86_64"))]
+                let zero_sign_lost = false;
                 let agrees = |x: &f32, y: &f32| {
                     x.to_bits() == y.to_bits() || (zero_sign_lost && *x == 0.0 && *y == 0.0)
                 };
