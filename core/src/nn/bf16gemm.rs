@@ -933,11 +933,16 @@ mod model {
     /// The old C as the hardware reads it: subnormal -> signed zero, NaN quiet.
     #[inline(always)]
     pub fn load_c(x: f32) -> f32 {
-        if x.is_nan() {
-            f32::from_bits(x.to_bits() | 0x0040_0000)
+        // On the bits, so that loading a row of C vectorises.
+        let bits = x.to_bits();
+        let magnitude = bits & 0x7fff_ffff;
+        f32::from_bits(if magnitude > 0x7f80_0000 {
+            bits | 0x0040_0000 // NaN
+        } else if magnitude < 0x0080_0000 {
+            bits & 0x8000_0000 // zero or subnormal
         } else {
-            flush(x)
-        }
+            bits
+        })
     }
 
     /// `x + y` with FTZ and the NaN priority x, y. Both operands are quiet
@@ -1013,15 +1018,42 @@ mod model {
 /// whose grains allow FTZ/NaN effects, then the f32 accumulation into C.
 mod portable {
     use super::{model, unpair, PackedA, PackedB, Tile, GRAIN_FAST_MIN};
+    use std::cell::Cell;
 
     type Block = [[f32; 16]; 16];
 
-    /// Chunk sums t[r][c] = e + o of one A tile and one B tile, by plain fused
-    /// FMAs in the model's order; exact for inputs without FTZ/NaN effects.
+    /// A tile's values as f32: its even-k values (`.0[0]`) and its odd-k values
+    /// (`.0[1]`), each laid out as the tile's pairs are.
+    #[repr(C, align(64))]
+    #[derive(Clone, Copy)]
+    struct Wide([Block; 2]);
+
+    impl Wide {
+        const ZERO: Wide = Wide([[[0.0; 16]; 16]; 2]);
+
+        /// Widening is a shift (even k) or a mask (odd k), exact; it vectorises.
+        #[inline(always)]
+        fn fill(&mut self, tile: &Tile) {
+            for r in 0..16 {
+                for x in 0..16 {
+                    (self.0[0][r][x], self.0[1][r][x]) = unpair(tile.0[r][x]);
+                }
+            }
+        }
+    }
+
+    thread_local! {
+        /// The widened tiles of the product being computed, kept between products
+        /// so that none allocates.
+        static WIDE: Cell<Vec<Wide>> = const { Cell::new(Vec::new()) };
+    }
+
+    /// Chunk sums t[r][c] = e + o of one A tile and one B tile (widened), by plain
+    /// fused FMAs in the model's order; exact for inputs without FTZ/NaN effects.
     trait Chunk {
         /// # Safety
         /// The implementation's CPU features must be present.
-        unsafe fn sums(at: &Tile, bt: &Tile, t: &mut Block);
+        unsafe fn sums(a: &Wide, b: &Wide, t: &mut Block);
 
         /// acc = acc + t elementwise, as `model::add`.
         ///
@@ -1041,22 +1073,15 @@ mod portable {
 
     impl Chunk for Generic {
         #[inline(always)]
-        unsafe fn sums(at: &Tile, bt: &Tile, t: &mut Block) {
-            let mut be = [[0f32; 16]; 16];
-            let mut bo = [[0f32; 16]; 16];
-            for p in 0..16 {
-                for c in 0..16 {
-                    (be[p][c], bo[p][c]) = unpair(bt.0[p][c]);
-                }
-            }
+        unsafe fn sums(a: &Wide, b: &Wide, t: &mut Block) {
+            let ([ae, ao], [be, bo]) = (&a.0, &b.0);
             for (r, tr) in t.iter_mut().enumerate() {
                 let mut e = [0f32; 16];
                 let mut o = [0f32; 16];
                 for p in 0..16 {
-                    let (ae, ao) = unpair(at.0[r][p]);
                     for c in 0..16 {
-                        e[c] = ae.mul_add(be[p][c], e[c]);
-                        o[c] = ao.mul_add(bo[p][c], o[c]);
+                        e[c] = ae[r][p].mul_add(be[p][c], e[c]);
+                        o[c] = ao[r][p].mul_add(bo[p][c], o[c]);
                     }
                 }
                 for c in 0..16 {
@@ -1074,8 +1099,8 @@ mod portable {
     #[cfg(target_arch = "x86_64")]
     impl Chunk for Avx512 {
         #[inline(always)]
-        unsafe fn sums(at: &Tile, bt: &Tile, t: &mut Block) {
-            sums_avx512(at, bt, t)
+        unsafe fn sums(a: &Wide, b: &Wide, t: &mut Block) {
+            sums_avx512(a, b, t)
         }
 
         #[inline(always)]
@@ -1106,36 +1131,22 @@ mod portable {
     /// (16 independent FMA chains) at a time to cover the FMA latency.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn sums_avx512(at: &Tile, bt: &Tile, t: &mut Block) {
+    unsafe fn sums_avx512(a: &Wide, b: &Wide, t: &mut Block) {
         use std::arch::x86_64::*;
-        let high = _mm512_set1_epi32(0xffff_0000u32 as i32);
-        // Widening a row of 16 pairs to f32 is a shift (even k) or a mask (odd k).
-        let split = |row: &[u32; 16]| {
-            let x = _mm512_load_si512(row.as_ptr() as *const __m512i);
-            (
-                _mm512_castsi512_ps(_mm512_slli_epi32::<16>(x)),
-                _mm512_castsi512_ps(_mm512_and_si512(x, high)),
-            )
-        };
-        let mut be = [_mm512_setzero_ps(); 16];
-        let mut bo = [_mm512_setzero_ps(); 16];
+        let ([ae, ao], [be, bo]) = (&a.0, &b.0);
+        let mut b_even = [_mm512_setzero_ps(); 16];
+        let mut b_odd = [_mm512_setzero_ps(); 16];
         for p in 0..16 {
-            (be[p], bo[p]) = split(&bt.0[p]);
-        }
-        let mut ae = [[0f32; 16]; 16];
-        let mut ao = [[0f32; 16]; 16];
-        for r in 0..16 {
-            let (e, o) = split(&at.0[r]);
-            _mm512_storeu_ps(ae[r].as_mut_ptr(), e);
-            _mm512_storeu_ps(ao[r].as_mut_ptr(), o);
+            b_even[p] = _mm512_loadu_ps(be[p].as_ptr());
+            b_odd[p] = _mm512_loadu_ps(bo[p].as_ptr());
         }
         for g in 0..2 {
             let mut e = [_mm512_setzero_ps(); 8];
             let mut o = [_mm512_setzero_ps(); 8];
             for p in 0..16 {
                 for r in 0..8 {
-                    e[r] = _mm512_fmadd_ps(_mm512_set1_ps(ae[g * 8 + r][p]), be[p], e[r]);
-                    o[r] = _mm512_fmadd_ps(_mm512_set1_ps(ao[g * 8 + r][p]), bo[p], o[r]);
+                    e[r] = _mm512_fmadd_ps(_mm512_set1_ps(ae[g * 8 + r][p]), b_even[p], e[r]);
+                    o[r] = _mm512_fmadd_ps(_mm512_set1_ps(ao[g * 8 + r][p]), b_odd[p], o[r]);
                 }
             }
             for r in 0..8 {
@@ -1151,8 +1162,8 @@ mod portable {
     #[cfg(target_arch = "x86_64")]
     impl Chunk for Avx2 {
         #[inline(always)]
-        unsafe fn sums(at: &Tile, bt: &Tile, t: &mut Block) {
-            sums_avx2(at, bt, t)
+        unsafe fn sums(a: &Wide, b: &Wide, t: &mut Block) {
+            sums_avx2(a, b, t)
         }
 
         #[inline(always)]
@@ -1184,30 +1195,12 @@ mod portable {
     }
 
     /// AVX2 version of [`Generic::sums`]: 16 columns in two registers, two rows
-    /// (eight independent FMA chains) at a time, operands widened to f32 first.
+    /// (eight independent FMA chains) at a time.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn sums_avx2(at: &Tile, bt: &Tile, t: &mut Block) {
+    unsafe fn sums_avx2(a: &Wide, b: &Wide, t: &mut Block) {
         use std::arch::x86_64::*;
-        use std::mem::MaybeUninit;
-        let high = _mm256_set1_epi32(0xffff_0000u32 as i32);
-        // Widening 8 pairs to f32 is a shift (even k) or a mask (odd k).
-        // The four blocks are written in full before they are read: zeroing them
-        // first would cost as many stores as the widening itself.
-        let mut blocks = [MaybeUninit::<Block>::uninit(); 4];
-        for (tile, [even, odd]) in [at, bt].into_iter().zip(blocks.as_chunks_mut::<2>().0) {
-            let (even, odd) = (even.as_mut_ptr() as *mut f32, odd.as_mut_ptr() as *mut f32);
-            for (r, row) in tile.0.iter().enumerate() {
-                for h in [0, 8] {
-                    let x = _mm256_loadu_si256(row.as_ptr().add(h) as *const __m256i);
-                    let e = _mm256_castsi256_ps(_mm256_slli_epi32::<16>(x));
-                    let o = _mm256_castsi256_ps(_mm256_and_si256(x, high));
-                    _mm256_storeu_ps(even.add(16 * r + h), e);
-                    _mm256_storeu_ps(odd.add(16 * r + h), o);
-                }
-            }
-        }
-        let [ae, ao, be, bo] = blocks.each_ref().map(|b| b.assume_init_ref());
+        let ([ae, ao], [be, bo]) = (&a.0, &b.0);
         for r in (0..16).step_by(2) {
             // [row][half] accumulators of the even and of the odd chain
             let mut e = [[_mm256_setzero_ps(); 2]; 2];
@@ -1250,24 +1243,47 @@ mod portable {
         accumulate: bool,
     ) {
         let kt = a.kt;
-        for i in 0..a.mt {
-            let rows = (a.m - i * 16).min(16);
-            for j in 0..b.nt {
-                let cols = (b.n - j * 16).min(16);
+        // Every tile is widened once per product: all of A first (at most a few
+        // hundred KiB for the learner's shapes), then B one column block at a time.
+        // Widening per chunk product instead cost a fifth of the kernel's time.
+        let mut wide = WIDE.take();
+        let need = a.tiles.len() + kt;
+        if wide.len() < need {
+            wide.resize(need, Wide::ZERO);
+        }
+        let (wide_a, wide_b) = wide.split_at_mut(a.tiles.len());
+        for (w, tile) in wide_a.iter_mut().zip(&a.tiles) {
+            w.fill(tile);
+        }
+        for j in 0..b.nt {
+            let cols = (b.n - j * 16).min(16);
+            for (w, tile) in wide_b.iter_mut().zip(&b.tiles[j * kt..(j + 1) * kt]) {
+                w.fill(tile);
+            }
+            for i in 0..a.mt {
+                let rows = (a.m - i * 16).min(16);
                 let c0 = i * 16 * rsc + j * 16 * csc;
                 let mut acc: Block = [[0.0; 16]; 16];
                 if accumulate {
                     for (r, ar) in acc.iter_mut().enumerate().take(rows) {
-                        for (col, x) in ar.iter_mut().enumerate().take(cols) {
-                            *x = model::load_c(c[c0 + r * rsc + col * csc]);
+                        let src = c0 + r * rsc;
+                        if csc == 1 {
+                            // contiguous: vectorises
+                            for (x, &y) in ar[..cols].iter_mut().zip(&c[src..src + cols]) {
+                                *x = model::load_c(y);
+                            }
+                        } else {
+                            for (col, x) in ar[..cols].iter_mut().enumerate() {
+                                *x = model::load_c(c[src + col * csc]);
+                            }
                         }
                     }
                 }
                 let mut t: Block = [[0.0; 16]; 16];
                 for q in 0..kt {
-                    let (at, bt) = (&a.tiles[i * kt + q], &b.tiles[j * kt + q]);
-                    K::sums(at, bt, &mut t);
+                    K::sums(&wide_a[i * kt + q], &wide_b[q], &mut t);
                     if a.tile_grain[i * kt + q] + b.tile_grain[j * kt + q] < GRAIN_FAST_MIN {
+                        let (at, bt) = (&a.tiles[i * kt + q], &b.tiles[j * kt + q]);
                         for (r, tr) in t.iter_mut().enumerate().take(rows) {
                             let ga = a.grain[(i * 16 + r) * kt + q];
                             for (col, x) in tr.iter_mut().enumerate().take(cols) {
@@ -1291,6 +1307,7 @@ mod portable {
                 }
             }
         }
+        WIDE.set(wide);
     }
 
     #[cfg(target_arch = "x86_64")]
