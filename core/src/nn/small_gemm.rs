@@ -209,12 +209,21 @@ fn product_rows_portable(
     (m, n, ldc): (usize, usize, usize),
     accumulate: bool,
 ) {
+    /// Rows whose chains run side by side: one chain alone would wait on the FMA latency.
+    const CHAINS: usize = 8;
     for j in 0..n {
-        for i in 0..m {
-            let row = &a[i * lda..][..k];
-            let s = (0..k).fold(0f32, |s, kk| row[kk].mul_add(b_at(kk, j), s));
-            let y = &mut c[j * ldc + i];
-            *y = if accumulate { *y + s } else { s };
+        for i0 in (0..m).step_by(CHAINS) {
+            let rows = (m - i0).min(CHAINS);
+            let mut acc = [0f32; CHAINS];
+            for kk in 0..k {
+                let bv = b_at(kk, j);
+                for (r, s) in acc[..rows].iter_mut().enumerate() {
+                    *s = a[(i0 + r) * lda + kk].mul_add(bv, *s);
+                }
+            }
+            for (y, &s) in c[j * ldc + i0..][..rows].iter_mut().zip(&acc) {
+                *y = if accumulate { *y + s } else { s };
+            }
         }
     }
 }
