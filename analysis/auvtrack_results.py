@@ -132,11 +132,15 @@ def curves(lf: pl.LazyFrame, by: str, column: str = "return") -> dict:
     return out
 
 
-def report_table(results: str | pathlib.Path, name: str) -> pl.DataFrame:
+def report_table(results: str | pathlib.Path, name: str, required: bool = True) -> pl.DataFrame | None:
     """A table `auvtrack report` wrote beside the runs (`statistics`, `over_reference`,
-    `improvement`, `table2`): the across-seed statistics have one definition, the report's."""
+    `over_reference_across_p`, `improvement`, `table2`): the across-seed statistics have one
+    definition, the report's. None for a table the report writes only for some sweeps (the
+    across-p one needs two p or more) when not `required`."""
     path = pathlib.Path(results) / f"{name}.csv"
     if not path.exists():
+        if not required and (pathlib.Path(results) / "statistics.csv").exists():
+            return None
         raise FileNotFoundError(f"{path}: run `auvtrack report {results}` first (make notebooks does)")
     return pl.read_csv(path)
 

@@ -232,6 +232,82 @@ fn each_setting_is_compared_with_the_reference_setting() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("names no setting"));
 }
 
+/// The comparison with the reference averaged over p: one row per setting, whose value is the
+/// mean of that setting's per-p probabilities in `over_reference.csv`, inside its interval.
+#[test]
+fn the_comparison_with_the_reference_is_also_averaged_over_p() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("cells.toml");
+    let two_p = SPEC
+        .replace("name = \"cells\"", "name = \"two-p\"")
+        .replace("\"agent.tau\" = [0.01, 0.05]\n", "")
+        .replace("\"env.p\" = [0.0]", "\"env.p\" = [0.0, 0.5]");
+    std::fs::write(&spec, two_p).unwrap();
+    let results = dir.path().join("r");
+    let run = Command::new(bin())
+        .args(["run", spec.to_str().unwrap(), "--results"])
+        .arg(&results)
+        .args(["--jobs", "2"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let exp = results.join("two-p");
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&exp)
+        .args(["--set", "report.reference=variant=plain"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let per_p = read_csv(&exp.join("over_reference.csv"));
+    assert_eq!(per_p.height(), 2, "{per_p}");
+    let per_p_mean = per_p
+        .column("poi_over_reference")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .mean()
+        .unwrap();
+    let t = read_csv(&exp.join("over_reference_across_p.csv"));
+    assert_eq!(t.height(), 1, "{t}");
+    let cell = |name: &str| t.column(name).unwrap().get(0).unwrap().to_string();
+    assert_eq!(cell("variant"), "\"noisy\"");
+    assert_eq!(cell("p_values"), "\"0;0.5\"");
+    assert_eq!(
+        (cell("runs_setting"), cell("runs_reference")),
+        ("4".into(), "4".into())
+    );
+    // A bound of exactly 0 or 1 is written as an integer.
+    let f = |name: &str| {
+        let c = t.column(name).unwrap().cast(&DataType::Float64).unwrap();
+        c.f64().unwrap().get(0).unwrap()
+    };
+    let average = f("average_poi_over_reference");
+    assert!(
+        (average - per_p_mean).abs() < 1e-12,
+        "{average} vs {per_p_mean}"
+    );
+    assert!(f("ci_low") <= average && average <= f("ci_high"), "{t}");
+    // The sweep at one p of the other tests has no such table.
+    let one_p = sweep(dir.path());
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&one_p)
+        .args(["--set", "report.reference=variant=plain"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(!one_p.join("over_reference_across_p.csv").exists());
+}
+
 #[test]
 fn runs_of_one_cell_that_differ_beyond_their_seed_are_reported() {
     let dir = tempfile::tempdir().unwrap();

@@ -262,10 +262,12 @@ pub fn axis_value(key: &CellKey, name: &str) -> String {
         .map_or("-".into(), |(_, v)| v.to_string())
 }
 
-/// The leading columns of a per-cell table: the algorithm (unless left out), p, every grid
-/// axis whose value differs between the cells, and the variant if there are any.
+/// The leading columns of a per-cell table: the algorithm (unless left out), p (unless the
+/// table aggregates over it), every grid axis whose value differs between the cells, and the
+/// variant if there are any.
 pub struct CellColumns {
     algorithm: bool,
+    p: bool,
     axes: Vec<String>,
     variants: bool,
 }
@@ -276,9 +278,15 @@ impl CellColumns {
         let (axes, variants) = varying_axes(keys);
         Self {
             algorithm,
+            p: true,
             axes,
             variants,
         }
+    }
+
+    /// The same columns without p, for a table of settings aggregated over it.
+    pub fn without_p(self) -> Self {
+        Self { p: false, ..self }
     }
 
     fn names(&self, variant: bool) -> Vec<String> {
@@ -286,7 +294,9 @@ impl CellColumns {
         if self.algorithm {
             h.push("algorithm".into());
         }
-        h.push("p".into());
+        if self.p {
+            h.push("p".into());
+        }
         h.extend(self.axes.iter().cloned());
         if variant {
             h.push("variant".into());
@@ -304,13 +314,15 @@ impl CellColumns {
         self.names(true)
     }
 
-    fn values(&self, key: &CellKey, p: f64, label: bool, variant: bool) -> Vec<String> {
+    fn values(&self, key: &CellKey, p: Option<f64>, label: bool, variant: bool) -> Vec<String> {
         let mut v: Vec<String> = Vec::new();
         if self.algorithm {
             let a = key.algorithm();
             v.push(if label { a.label() } else { a.name() }.to_string());
         }
-        v.push(p.to_string());
+        if self.p {
+            v.extend(p.map(|p| p.to_string()));
+        }
         v.extend(self.axes.iter().map(|a| axis_value(key, a)));
         if variant {
             v.push(key.setting.variant.clone().unwrap_or_default());
@@ -320,11 +332,21 @@ impl CellColumns {
 
     /// The cell's leading values for the Markdown and LaTeX table.
     pub fn pretty(&self, key: &CellKey, p: f64) -> Vec<String> {
-        self.values(key, p, true, self.variants)
+        self.values(key, Some(p), true, self.variants)
     }
 
     /// The cell's leading values for the CSV.
     pub fn raw(&self, key: &CellKey, p: f64) -> Vec<String> {
-        self.values(key, p, false, true)
+        self.values(key, Some(p), false, true)
+    }
+
+    /// The leading values of the cell's setting and algorithm, for columns without p.
+    pub fn setting_pretty(&self, key: &CellKey) -> Vec<String> {
+        self.values(key, None, true, self.variants)
+    }
+
+    /// The same for the CSV.
+    pub fn setting_raw(&self, key: &CellKey) -> Vec<String> {
+        self.values(key, None, false, true)
     }
 }

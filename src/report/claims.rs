@@ -11,7 +11,8 @@ use super::figures::{color, palette, save, Axes, Band, Panel};
 use super::metrics::RunMetrics;
 use super::runs::RunInfo;
 use super::stats::{
-    bootstrap_ci, bootstrap_ci2, iqm, mean, performance_profile, probability_of_improvement,
+    average_probability_of_improvement, bootstrap_ci, bootstrap_ci2, bootstrap_ci_strata, iqm,
+    mean, performance_profile, probability_of_improvement,
 };
 use super::survival::{kaplan_meier, km_median, reached_by, Time};
 use super::table::{pretty, raw, Table};
@@ -125,8 +126,9 @@ fn episodes_text(e: Option<usize>) -> String {
     e.map_or("not reached".into(), |e| e.to_string())
 }
 
-/// Writes `statistics.{md,csv,tex}`, `improvement.{md,csv,tex}` and the figures
-/// `episodes_to_threshold` and `performance_profile` into `out`; returns the Markdown.
+/// Writes `statistics`, `improvement`, `verdicts` and, with `report.reference` set,
+/// `over_reference` and `over_reference_across_p` (each as `.md`, `.csv` and `.tex`), and the
+/// figures `episodes_to_threshold` and `performance_profile` into `out`; returns the Markdown.
 pub fn write(
     out: &Path,
     runs: &[RunInfo],
@@ -621,11 +623,138 @@ fn over_reference(
          {pct} percentile intervals from {} bootstrap resamples, each setting's runs resampled on their own.\n\n",
         cfg.reference, cfg.bootstrap_reps
     );
-    Ok(t.write_all(
+    let mut md = t.write_all(
         out,
         "over_reference",
         &intro,
         "Probability of improvement over the reference",
+    )?;
+    md += &over_reference_across_p(out, cells, cfg, rng)?;
+    Ok(md)
+}
+
+/// `over_reference_across_p.{md,csv,tex}`: per algorithm and setting measured at two or more
+/// p, the probability of improvement over the reference averaged over those p, with a
+/// stratified-bootstrap interval (rliable's aggregate across tasks). With 5 seeds a cell one
+/// p rarely decides; three p together are 15 runs a side, and each p weighs the same however
+/// hard it is. Nothing is written for a sweep at a single p.
+fn over_reference_across_p(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let (columns, mut t) = cell_table(cells, true);
+    let columns = columns.without_p();
+    t.headers = columns.headers();
+    t.csv_headers = columns.csv_headers();
+    t.headers.extend([
+        "p".to_string(),
+        "runs (setting vs reference)".into(),
+        format!("average P(setting > {}) [{pct} CI]", cfg.reference),
+    ]);
+    t.csv_headers.extend(
+        [
+            "p_values",
+            "runs_setting",
+            "runs_reference",
+            "average_poi_over_reference",
+            "ci_low",
+            "ci_high",
+        ]
+        .map(String::from),
+    );
+    let mut done: Vec<(&Setting, Algorithm)> = Vec::new();
+    for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
+        let group = (&c.key.setting, c.key.algorithm());
+        if done.contains(&group) {
+            continue;
+        }
+        done.push(group);
+        let mut ps: Vec<f64> = Vec::new();
+        let mut strata: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+        for s in cells
+            .iter()
+            .filter(|s| s.key.setting == c.key.setting && s.key.algorithm() == group.1)
+        {
+            let Some(base) = cells.iter().find(|b| {
+                b.key.setting.is(&cfg.reference)
+                    && b.key
+                        .setting
+                        .same_apart_from(&s.key.setting, &cfg.reference)
+                    && b.p == s.p
+                    && b.key.algorithm() == group.1
+            }) else {
+                continue;
+            };
+            ps.push(s.p);
+            strata.push((s.scores(), base.scores()));
+        }
+        if strata.len() < 2 {
+            continue;
+        }
+        let average = average_probability_of_improvement(&strata);
+        let refs: Vec<(&[f64], &[f64])> = strata
+            .iter()
+            .map(|(x, y)| (x.as_slice(), y.as_slice()))
+            .collect();
+        let (lo, hi) = bootstrap_ci_strata(
+            &refs,
+            average_probability_of_improvement,
+            cfg.bootstrap_reps,
+            cfg.confidence,
+            rng,
+        );
+        let (n, m): (usize, usize) = strata
+            .iter()
+            .fold((0, 0), |(n, m), (x, y)| (n + x.len(), m + y.len()));
+        let p_text = |sep: &str| {
+            ps.iter()
+                .map(|p| p.to_string())
+                .collect::<Vec<_>>()
+                .join(sep)
+        };
+        let mut row = columns.setting_pretty(&c.key);
+        row.extend([
+            p_text(", "),
+            format!("{n} vs {m}"),
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(average), 2),
+                pretty(Some(lo), 2),
+                pretty(Some(hi), 2)
+            ),
+        ]);
+        t.pretty.push(row);
+        let mut r = columns.setting_raw(&c.key);
+        r.extend([
+            p_text(";"),
+            n.to_string(),
+            m.to_string(),
+            raw(Some(average)),
+            raw(Some(lo)),
+            raw(Some(hi)),
+        ]);
+        t.raw.push(r);
+    }
+    if t.pretty.is_empty() {
+        return Ok(String::new());
+    }
+    let intro = format!(
+        "\n# Probability of improvement over {}, across p\n\nThe probability of improvement of the table above \
+         (late-stage score, same algorithm and p, ties one half) averaged over the values of p at which both the setting \
+         and the reference ran, each p weighing the same (rliable's average probability of improvement across tasks). \
+         {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. An \
+         interval above 0.5: the setting beats the reference; below: the reference is better; across 0.5: these runs \
+         cannot tell. The level is per setting.\n\n",
+        cfg.reference, cfg.bootstrap_reps
+    );
+    Ok(t.write_all(
+        out,
+        "over_reference_across_p",
+        &intro,
+        "Probability of improvement over the reference, across p",
     )?)
 }
 

@@ -82,17 +82,53 @@ pub fn bootstrap_ci2(
     confidence: f64,
     rng: &mut RunRng,
 ) -> (f64, f64) {
-    if x.is_empty() || y.is_empty() || reps == 0 {
+    bootstrap_ci_strata(
+        &[(x, y)],
+        |s| statistic(&s[0].0, &s[0].1),
+        reps,
+        confidence,
+        rng,
+    )
+}
+
+/// Mean over strata (tasks: here the values of p) of the probability of improvement of X over
+/// Y within each: rliable's average probability of improvement across tasks. NaN if any
+/// stratum has an empty side.
+pub fn average_probability_of_improvement(strata: &[(Vec<f64>, Vec<f64>)]) -> f64 {
+    mean(
+        &strata
+            .iter()
+            .map(|(x, y)| probability_of_improvement(x, y))
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// Percentile-bootstrap interval of a statistic of paired samples (X, Y) in several strata,
+/// resampling every sample of every stratum with replacement on its own (rliable's stratified
+/// bootstrap), X before Y, stratum by stratum. NaN bounds if any sample is empty.
+pub fn bootstrap_ci_strata(
+    strata: &[(&[f64], &[f64])],
+    statistic: impl Fn(&[(Vec<f64>, Vec<f64>)]) -> f64,
+    reps: usize,
+    confidence: f64,
+    rng: &mut RunRng,
+) -> (f64, f64) {
+    if strata.is_empty() || strata.iter().any(|(x, y)| x.is_empty() || y.is_empty()) || reps == 0 {
         return (f64::NAN, f64::NAN);
     }
-    let (mut rx, mut ry) = (vec![0.0; x.len()], vec![0.0; y.len()]);
+    let mut resample: Vec<(Vec<f64>, Vec<f64>)> = strata
+        .iter()
+        .map(|(x, y)| (vec![0.0; x.len()], vec![0.0; y.len()]))
+        .collect();
     let mut stats: Vec<f64> = (0..reps)
         .map(|_| {
-            rx.iter_mut()
-                .for_each(|v| *v = x[rng.random_range(0..x.len())]);
-            ry.iter_mut()
-                .for_each(|v| *v = y[rng.random_range(0..y.len())]);
-            statistic(&rx, &ry)
+            for ((x, y), (rx, ry)) in strata.iter().zip(resample.iter_mut()) {
+                rx.iter_mut()
+                    .for_each(|v| *v = x[rng.random_range(0..x.len())]);
+                ry.iter_mut()
+                    .for_each(|v| *v = y[rng.random_range(0..y.len())]);
+            }
+            statistic(&resample)
         })
         .collect();
     stats.sort_by(f64::total_cmp);
@@ -157,6 +193,80 @@ mod tests {
             probability_of_improvement(&[1.0, 2.0, 3.0], &[2.0, 2.0]),
             3.0 / 6.0
         );
+    }
+
+    #[test]
+    fn average_probability_of_improvement_weighs_every_stratum_alike() {
+        let (low, high) = (vec![1.0, 2.0, 3.0], vec![10.0, 11.0]);
+        // X ahead in one stratum, behind in the other: no improvement on average, whatever the
+        // strata's sizes.
+        let mixed = [(high.clone(), low.clone()), (low.clone(), high.clone())];
+        assert_eq!(average_probability_of_improvement(&mixed), 0.5);
+        // A hand count per stratum: 1 and 3 / 6 (see below), averaged.
+        let hand = [
+            (high.clone(), low.clone()),
+            (vec![1.0, 2.0, 3.0], vec![2.0, 2.0]),
+        ];
+        assert_eq!(average_probability_of_improvement(&hand), 0.75);
+        let mut rng = RunRng::seed_from_u64(5);
+        // Every resample of a stratum where X is always ahead keeps it ahead.
+        let ahead: Vec<(&[f64], &[f64])> = vec![(&high, &low), (&high, &low)];
+        let (lo, hi) = bootstrap_ci_strata(
+            &ahead,
+            average_probability_of_improvement,
+            300,
+            0.95,
+            &mut rng,
+        );
+        assert_eq!((lo, hi), (1.0, 1.0));
+        // One stratum is the two-sample bootstrap, draw for draw.
+        let dist = Exp::new(1.0).unwrap();
+        let x: Vec<f64> = (0..7).map(|_| dist.sample(&mut rng)).collect();
+        let y: Vec<f64> = (0..5).map(|_| dist.sample(&mut rng)).collect();
+        let (mut r1, mut r2) = (RunRng::seed_from_u64(9), RunRng::seed_from_u64(9));
+        let two = bootstrap_ci2(&x, &y, probability_of_improvement, 400, 0.9, &mut r1);
+        let one = bootstrap_ci_strata(
+            &[(&x, &y)],
+            average_probability_of_improvement,
+            400,
+            0.9,
+            &mut r2,
+        );
+        assert_eq!(two, one);
+        // Three strata of 5 against 5 runs of one law: the interval holds 0.5 at about its
+        // nominal rate, and is narrower than one stratum's.
+        let trials = 200;
+        let (mut covered, mut width3, mut width1) = (0, 0.0, 0.0);
+        for _ in 0..trials {
+            let draw = |rng: &mut RunRng| (0..5).map(|_| dist.sample(rng)).collect::<Vec<f64>>();
+            let s: Vec<(Vec<f64>, Vec<f64>)> =
+                (0..3).map(|_| (draw(&mut rng), draw(&mut rng))).collect();
+            let refs: Vec<(&[f64], &[f64])> = s
+                .iter()
+                .map(|(a, b)| (a.as_slice(), b.as_slice()))
+                .collect();
+            let (lo, hi) = bootstrap_ci_strata(
+                &refs,
+                average_probability_of_improvement,
+                500,
+                0.95,
+                &mut rng,
+            );
+            covered += usize::from(lo <= 0.5 && 0.5 <= hi);
+            width3 += hi - lo;
+            let (lo1, hi1) = bootstrap_ci2(
+                &s[0].0,
+                &s[0].1,
+                probability_of_improvement,
+                500,
+                0.95,
+                &mut rng,
+            );
+            width1 += hi1 - lo1;
+        }
+        let rate = covered as f64 / trials as f64;
+        assert!((0.88..=1.0).contains(&rate), "coverage {rate}");
+        assert!(width3 < 0.75 * width1, "widths {width3} vs {width1}");
     }
 
     #[test]
