@@ -13,7 +13,6 @@ import numpy as np
 import polars as pl
 
 THRESHOLD = -40.0
-WINDOW = 10
 
 
 def schedule_label(alpha: dict) -> str:
@@ -78,58 +77,39 @@ def per_run_metrics(results: str | pathlib.Path, run_table: pl.DataFrame) -> pl.
     return keys.join(metrics.select(cols), on="run", how="left").sort("run")
 
 
-def bootstrap_ci(values, reps: int = 10_000, confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean (resampling seeds, as rliable does per task)."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    if v.size == 0:
-        return (float("nan"), float("nan"))
-    rng = np.random.default_rng(seed)
-    means = v[rng.integers(0, v.size, size=(reps, v.size))].mean(axis=1)
-    tail = (1 - confidence) / 2
-    return (float(np.quantile(means, tail)), float(np.quantile(means, 1 - tail)))
+def score_panels(results: str | pathlib.Path, run_table: pl.DataFrame, setting: str, column: str | None = None):
+    """One panel per p: every run's late-stage score (the report's `late_median`, the median R_f
+    over the late stage) for each value of the run table's `setting`, and the cell's IQM with its
+    stratified-bootstrap interval as the report's statistics.csv gives them (its column
+    `column`, by default the same name)."""
+    import matplotlib.pyplot as plt
 
-
-def summarise(metrics: pl.DataFrame, by: str) -> pl.DataFrame:
-    """Per value of `by`: mean and 95 % interval of the late average reward, and episodes to -40
-    over the seeds that reached it."""
-    rows = []
-    for key in sorted(metrics[by].unique().to_list()):
-        m = metrics.filter(pl.col(by) == key)
-        avg = m["average_reward"].to_list()
-        eps = [e for e in m["episodes_to_40"].to_list() if e is not None]
-        lo, hi = bootstrap_ci(avg)
-        elo, ehi = bootstrap_ci(eps)
-        rows.append({
-            by: key,
-            "seeds": m.height,
-            "average_reward": float(np.mean(avg)),
-            "average_reward_ci": f"[{lo:.2f}, {hi:.2f}]",
-            "reward_variance": float(np.mean(m["reward_variance"].to_list())),
-            "reached_-40": f"{len(eps)}/{m.height}",
-            "episodes_to_40": float(np.mean(eps)) if eps else float("nan"),
-            "episodes_to_40_ci": f"[{elo:.0f}, {ehi:.0f}]" if eps else "n/a",
-        })
-    return pl.DataFrame(rows)
-
-
-def curves(lf: pl.LazyFrame, by: str, column: str = "return") -> dict:
-    """Per value of `by`: episode index, mean across seeds of the trailing 10-episode mean of
-    `column`, and its 95 % bootstrap band."""
-    smooth = lf.with_columns(pl.col(column).rolling_mean(WINDOW, min_samples=1).over("run").alias("smooth")).collect()
-    out = {}
-    for key in sorted(smooth[by].unique().to_list()):
-        wide = (
-            smooth.filter(pl.col(by) == key)
-            .pivot(on="run", index="episode", values="smooth")
-            .sort("episode")
-        )
-        x = wide["episode"].to_numpy() + 1
-        y = wide.drop("episode").to_numpy()
-        rng = np.random.default_rng(0)
-        idx = rng.integers(0, y.shape[1], size=(500, y.shape[1]))
-        boot = np.stack([y[:, i].mean(axis=1) for i in idx])
-        out[key] = (x, y.mean(axis=1), np.quantile(boot, 0.025, axis=0), np.quantile(boot, 0.975, axis=0))
-    return out
+    metrics = per_run_metrics(results, run_table)
+    stats = report_table(results, "statistics")
+    column = column or setting
+    ps = sorted(metrics["p"].unique().to_list())
+    values = sorted(metrics[setting].unique().to_list())
+    fig, axes = plt.subplots(1, len(ps), figsize=(4.5 * len(ps) + 1, 4), sharey=True, squeeze=False)
+    low = 0.0
+    for ax, p in zip(axes[0], ps):
+        for i, v in enumerate(values):
+            scores = metrics.filter((pl.col("p") == p) & (pl.col(setting) == v))["late_median"].drop_nulls().to_numpy()
+            ax.scatter(np.full(scores.size, i), scores, s=14, alpha=0.6)
+            low = min([low, *scores])
+            cell = stats.filter((pl.col("p").cast(pl.Float64) == p) & (pl.col(column).cast(metrics[setting].dtype) == v))
+            if cell.height and cell["score_iqm_ci_low"][0] is not None:
+                m, lo, hi = (float(cell[c][0]) for c in ("score_iqm", "score_iqm_ci_low", "score_iqm_ci_high"))
+                ax.errorbar(i, m, yerr=[[m - lo], [hi - m]], fmt="s", color="k", capsize=4)
+        ax.set_xticks(range(len(values)), [f"{v:g}" if isinstance(v, float) else v for v in values], rotation=35, ha="right", fontsize=8)
+        ax.axhline(THRESHOLD, color="k", ls="--", lw=1)
+        ax.set_title(f"p = {p:g}"); ax.grid(alpha=0.3)
+    # Runaway runs score in the thousands below zero: symmetric-log beyond -100 keeps every run
+    # in view without squashing the ones near the threshold.
+    axes[0][0].set_yscale("symlog", linthresh=100)
+    axes[0][0].set_ylim(min(-100.0, 1.2 * low), 0)
+    axes[0][0].set_ylabel("late-stage score (median R_f; log beyond -100)")
+    fig.tight_layout()
+    return fig
 
 
 def report_table(results: str | pathlib.Path, name: str, required: bool = True) -> pl.DataFrame | None:
