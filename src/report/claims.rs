@@ -578,6 +578,23 @@ impl Improvement {
     }
 }
 
+/// The cell of the reference setting (`report.reference`) that `c` is compared with: same
+/// algorithm, same p, same everything but the reference's key.
+fn reference_cell<'a>(
+    cells: &'a [CellRuns<'a>],
+    c: &CellRuns,
+    cfg: &ReportConfig,
+) -> Option<&'a CellRuns<'a>> {
+    cells.iter().find(|b| {
+        b.key.setting.is(&cfg.reference)
+            && b.key
+                .setting
+                .same_apart_from(&c.key.setting, &cfg.reference)
+            && b.p == c.p
+            && b.key.algorithm() == c.key.algorithm()
+    })
+}
+
 /// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
 /// setting scores higher than a run of the reference setting (`report.reference`).
 fn over_reference(
@@ -593,14 +610,7 @@ fn over_reference(
     t.csv_headers
         .extend(["poi_over_reference", "ci_low", "ci_high"].map(String::from));
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
-        let Some(base) = cells.iter().find(|b| {
-            b.key.setting.is(&cfg.reference)
-                && b.key
-                    .setting
-                    .same_apart_from(&c.key.setting, &cfg.reference)
-                && b.p == c.p
-                && b.key.algorithm() == c.key.algorithm()
-        }) else {
+        let Some(base) = reference_cell(cells, c, cfg) else {
             continue;
         };
         let i = Improvement::of(&c.scores(), &base.scores(), cfg, rng);
@@ -678,14 +688,7 @@ fn over_reference_across_p(
             .iter()
             .filter(|s| s.key.setting == c.key.setting && s.key.algorithm() == group.1)
         {
-            let Some(base) = cells.iter().find(|b| {
-                b.key.setting.is(&cfg.reference)
-                    && b.key
-                        .setting
-                        .same_apart_from(&s.key.setting, &cfg.reference)
-                    && b.p == s.p
-                    && b.key.algorithm() == group.1
-            }) else {
+            let Some(base) = reference_cell(cells, s, cfg) else {
                 continue;
             };
             ps.push(s.p);
