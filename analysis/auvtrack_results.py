@@ -116,7 +116,8 @@ def report_table(results: str | pathlib.Path, name: str, required: bool = True) 
     """A table `auvtrack report` wrote beside the runs (`statistics`, `over_reference`,
     `over_reference_across_p`, `improvement`, `table2`): the across-seed statistics have one
     definition, the report's. None for a table the report writes only for some sweeps (the
-    across-p one needs two p or more) when not `required`."""
+    comparisons need a finished run of the reference, the across-p one two p or more) when not
+    `required`."""
     path = pathlib.Path(results) / f"{name}.csv"
     if not path.exists():
         if not required and (pathlib.Path(results) / "statistics.csv").exists():

@@ -230,6 +230,29 @@ fn each_setting_is_compared_with_the_reference_setting() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("names no setting"));
+    // A reference whose runs have not finished (a sweep in progress: here their DONE removed,
+    // as while they run) is a warning; the rest of the report is written, and the comparison
+    // tables of the earlier report are gone rather than left stale.
+    for e in std::fs::read_dir(&exp).unwrap() {
+        let run = e.unwrap().path();
+        if run.join("DONE").exists() {
+            let meta = std::fs::read_to_string(run.join("config.json")).unwrap();
+            if meta.contains("\"variant\": \"plain\"") {
+                std::fs::remove_file(run.join("DONE")).unwrap();
+            }
+        }
+    }
+    let out = Command::new(bin())
+        .arg("report")
+        .arg(&exp)
+        .args(["--sealed", "--set", "report.reference=variant=plain"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("none of its runs has finished yet"), "{err}");
+    assert_eq!(read_csv(&exp.join("table2.csv")).height(), 2);
+    assert!(!exp.join("over_reference.csv").exists());
 }
 
 /// The comparison with the reference averaged over p: one row per setting, whose value is the

@@ -319,6 +319,8 @@ pub fn write(
         md += &t.write_all(out, "improvement", &intro, "Probability of improvement")?;
     }
     md += &verdicts(out, &cells, cfg, &mut rng)?;
+    // Tables this report does not write are removed, lest an earlier report's be read as its.
+    remove_tables(out, &["over_reference", "over_reference_across_p"])?;
     if !cfg.reference.is_empty() {
         md += &over_reference(out, &cells, cfg, &mut rng)?;
     }
@@ -578,6 +580,19 @@ impl Improvement {
     }
 }
 
+/// Removes the `.md`, `.csv` and `.tex` of each table `stem` from `out`, where they exist.
+fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
+    for stem in stems {
+        for ext in ["md", "csv", "tex"] {
+            match std::fs::remove_file(out.join(format!("{stem}.{ext}"))) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+                _ => {}
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The cell of the reference setting (`report.reference`) that `c` is compared with: same
 /// algorithm, same p, same everything but the reference's key.
 fn reference_cell<'a>(
@@ -622,11 +637,11 @@ fn over_reference(
         r.extend(values);
         t.raw.push(r);
     }
-    anyhow::ensure!(
-        !t.pretty.is_empty(),
-        "report.reference = {:?} names no setting of these runs (a grid axis KEY=VALUE or variant=NAME)",
-        cfg.reference
-    );
+    // A reference that names nothing was refused before (`with_reference_checked`); here only
+    // the other settings may have no finished run yet.
+    if t.pretty.is_empty() {
+        return Ok(String::new());
+    }
     let intro = format!(
         "\n# Probability of improvement over {}\n\nP(setting > reference): the probability that a run of the \
          setting has a higher late-stage score than a run of the reference setting, same algorithm and p (ties one half); \

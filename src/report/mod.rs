@@ -373,6 +373,40 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
 /// are never covered.
 pub type RunSelection<'a> = &'a dyn Fn(&RunInfo) -> bool;
 
+/// `cfg` as it can be used for these runs: an error if `report.reference` names no setting of
+/// any run started in `dir` (a typo); without the reference, and a warning, if its runs have
+/// not finished yet (a sweep in progress), so that the rest of the report is still written.
+fn with_reference_checked(
+    cfg: &ReportConfig,
+    started: &[RunInfo],
+    selected: &[RunInfo],
+    dir: &Path,
+) -> anyhow::Result<ReportConfig> {
+    let mut cfg = cfg.clone();
+    if cfg.reference.is_empty() {
+        return Ok(cfg);
+    }
+    let is_reference = |r: &&RunInfo| cells::Setting::of(r).is(&cfg.reference);
+    anyhow::ensure!(
+        started.iter().any(|r| is_reference(&r)),
+        "report.reference = {:?} names no setting of the runs in {} (a grid axis KEY=VALUE or variant=NAME)",
+        cfg.reference,
+        dir.display()
+    );
+    if !selected
+        .iter()
+        .filter(is_reference)
+        .any(|r| r.state.is_sealed())
+    {
+        eprintln!(
+            "warning: report.reference = {:?}: none of its runs has finished yet, so there is no comparison with it (over_reference*)",
+            cfg.reference
+        );
+        cfg.reference.clear();
+    }
+    Ok(cfg)
+}
+
 /// Reads the runs of `experiment_dir` that `select` admits and writes `runs.{csv,parquet}`
 /// (every run's metrics), `table2.{md,csv,tex}`, Tables 3 and 4 and the figures into `out`;
 /// returns the Markdown. A pure function of the run records.
@@ -384,7 +418,10 @@ pub fn report(
 ) -> anyhow::Result<String> {
     cfg.validate().map_err(anyhow::Error::msg)?;
     let mut runs = discover(experiment_dir)?;
-    runs.retain(|r| r.config.is_some() && select(r));
+    runs.retain(|r| r.config.is_some());
+    let started = runs.clone();
+    runs.retain(|r| select(r));
+    let cfg = &with_reference_checked(cfg, &started, &runs, experiment_dir)?;
     for (cell, keys) in cells::mixed_cells(&cells(&runs)) {
         eprintln!(
             "warning: the runs of cell {cell} differ in more than their seed ({}): an edited spec rerun into the same directory? They are pooled.",
