@@ -43,8 +43,20 @@ name = "noisy"
 "#;
 
 fn sweep(dir: &Path) -> PathBuf {
-    let spec = dir.join("cells.toml");
-    std::fs::write(&spec, SPEC).unwrap();
+    let exp = run_spec(dir, SPEC, "cells");
+    let out = report(&exp, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    exp
+}
+
+/// Runs the spec `text` (named `name`) with 2 workers into `dir/r`; its experiment directory.
+fn run_spec(dir: &Path, text: &str, name: &str) -> PathBuf {
+    let spec = dir.join(format!("{name}.toml"));
+    std::fs::write(&spec, text).unwrap();
     let results = dir.join("r");
     let out = Command::new(bin())
         .args(["run", spec.to_str().unwrap(), "--results"])
@@ -57,17 +69,17 @@ fn sweep(dir: &Path) -> PathBuf {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let out = Command::new(bin())
+    results.join(name)
+}
+
+/// `auvtrack report EXP ARGS...`.
+fn report(exp: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(bin())
         .arg("report")
-        .arg(results.join("cells"))
+        .arg(exp)
+        .args(args)
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    results.join("cells")
+        .unwrap()
 }
 
 fn read_csv(path: &Path) -> DataFrame {
@@ -242,12 +254,10 @@ fn each_setting_is_compared_with_the_reference_setting() {
             }
         }
     }
-    let out = Command::new(bin())
-        .arg("report")
-        .arg(&exp)
-        .args(["--sealed", "--set", "report.reference=variant=plain"])
-        .output()
-        .unwrap();
+    let out = report(
+        &exp,
+        &["--sealed", "--set", "report.reference=variant=plain"],
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("none of its runs has finished yet"), "{err}");
@@ -260,31 +270,12 @@ fn each_setting_is_compared_with_the_reference_setting() {
 #[test]
 fn the_comparison_with_the_reference_is_also_averaged_over_p() {
     let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("cells.toml");
     let two_p = SPEC
         .replace("name = \"cells\"", "name = \"two-p\"")
         .replace("\"agent.tau\" = [0.01, 0.05]\n", "")
         .replace("\"env.p\" = [0.0]", "\"env.p\" = [0.0, 0.5]");
-    std::fs::write(&spec, two_p).unwrap();
-    let results = dir.path().join("r");
-    let run = Command::new(bin())
-        .args(["run", spec.to_str().unwrap(), "--results"])
-        .arg(&results)
-        .args(["--jobs", "2"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let exp = results.join("two-p");
-    let out = Command::new(bin())
-        .arg("report")
-        .arg(&exp)
-        .args(["--set", "report.reference=variant=plain"])
-        .output()
-        .unwrap();
+    let exp = run_spec(dir.path(), &two_p, "two-p");
+    let out = report(&exp, &["--set", "report.reference=variant=plain"]);
     assert!(
         out.status.success(),
         "{}",
@@ -321,12 +312,7 @@ fn the_comparison_with_the_reference_is_also_averaged_over_p() {
     assert!(f("ci_low") <= average && average <= f("ci_high"), "{t}");
     // The sweep at one p of the other tests has no such table.
     let one_p = sweep(dir.path());
-    let out = Command::new(bin())
-        .arg("report")
-        .arg(&one_p)
-        .args(["--set", "report.reference=variant=plain"])
-        .output()
-        .unwrap();
+    let out = report(&one_p, &["--set", "report.reference=variant=plain"]);
     assert!(out.status.success());
     assert!(!one_p.join("over_reference_across_p.csv").exists());
 }

@@ -125,10 +125,7 @@ pub fn read(path: &Path, run_id: &str, maker: &str) -> Result<Option<Checkpoint>
 
 /// Removes the checkpoint at `path`, if any.
 pub fn remove(path: &Path) -> io::Result<()> {
-    match fs::remove_file(path) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => Err(e),
-        _ => Ok(()),
-    }
+    crate::fsutil::remove_if_exists(path)
 }
 
 /// Removes what a process killed while writing the checkpoint at `path` left behind (the

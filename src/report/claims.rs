@@ -332,7 +332,11 @@ pub fn write(
 /// `algorithm`).
 fn cell_table(cells: &[CellRuns], algorithm: bool) -> (CellColumns, Table) {
     let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let columns = CellColumns::of(&keys, algorithm);
+    table_with(CellColumns::of(&keys, algorithm))
+}
+
+/// An empty table whose first columns are `columns`.
+fn table_with(columns: CellColumns) -> (CellColumns, Table) {
     let t = Table {
         headers: columns.headers(),
         csv_headers: columns.csv_headers(),
@@ -548,6 +552,8 @@ struct Improvement {
     p: f64,
     lo: f64,
     hi: f64,
+    /// The runs on each side (over every stratum).
+    runs: (usize, usize),
     /// The table cell: "p [lo, hi] (n vs m runs)".
     cell: String,
 }
@@ -563,15 +569,43 @@ impl Improvement {
             cfg.confidence,
             rng,
         );
+        Self::new(p, lo, hi, a.len(), b.len())
+    }
+
+    /// The probability averaged over strata (`(a, b)` pairs: the values of p), with its
+    /// stratified-bootstrap interval; the runs counted over all strata.
+    fn across(strata: &[(Vec<f64>, Vec<f64>)], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
+        let refs: Vec<(&[f64], &[f64])> = strata
+            .iter()
+            .map(|(x, y)| (x.as_slice(), y.as_slice()))
+            .collect();
+        let (lo, hi) = bootstrap_ci_strata(
+            &refs,
+            average_probability_of_improvement,
+            cfg.bootstrap_reps,
+            cfg.confidence,
+            rng,
+        );
+        let (n, m) = strata
+            .iter()
+            .fold((0, 0), |(n, m), (x, y)| (n + x.len(), m + y.len()));
+        Self::new(average_probability_of_improvement(strata), lo, hi, n, m)
+    }
+
+    fn new(p: f64, lo: f64, hi: f64, runs_a: usize, runs_b: usize) -> Self {
         let cell = format!(
-            "{} [{}, {}] ({} vs {} runs)",
+            "{} [{}, {}] ({runs_a} vs {runs_b} runs)",
             pretty(Some(p), 2),
             pretty(Some(lo), 2),
             pretty(Some(hi), 2),
-            a.len(),
-            b.len()
         );
-        Self { p, lo, hi, cell }
+        Self {
+            p,
+            lo,
+            hi,
+            runs: (runs_a, runs_b),
+            cell,
+        }
     }
 
     /// The three CSV values.
@@ -584,10 +618,7 @@ impl Improvement {
 fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
     for stem in stems {
         for ext in ["md", "csv", "tex"] {
-            match std::fs::remove_file(out.join(format!("{stem}.{ext}"))) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
-                _ => {}
-            }
+            crate::fsutil::remove_if_exists(&out.join(format!("{stem}.{ext}")))?;
         }
     }
     Ok(())
@@ -670,13 +701,10 @@ fn over_reference_across_p(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let (columns, mut t) = cell_table(cells, true);
-    let columns = columns.without_p();
-    t.headers = columns.headers();
-    t.csv_headers = columns.csv_headers();
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let (columns, mut t) = table_with(CellColumns::of(&keys, true).without_p());
     t.headers.extend([
         "p".to_string(),
-        "runs (setting vs reference)".into(),
         format!("average P(setting > {}) [{pct} CI]", cfg.reference),
     ]);
     t.csv_headers.extend(
@@ -712,21 +740,7 @@ fn over_reference_across_p(
         if strata.len() < 2 {
             continue;
         }
-        let average = average_probability_of_improvement(&strata);
-        let refs: Vec<(&[f64], &[f64])> = strata
-            .iter()
-            .map(|(x, y)| (x.as_slice(), y.as_slice()))
-            .collect();
-        let (lo, hi) = bootstrap_ci_strata(
-            &refs,
-            average_probability_of_improvement,
-            cfg.bootstrap_reps,
-            cfg.confidence,
-            rng,
-        );
-        let (n, m): (usize, usize) = strata
-            .iter()
-            .fold((0, 0), |(n, m), (x, y)| (n + x.len(), m + y.len()));
+        let i = Improvement::across(&strata, cfg, rng);
         let p_text = |sep: &str| {
             ps.iter()
                 .map(|p| p.to_string())
@@ -734,26 +748,11 @@ fn over_reference_across_p(
                 .join(sep)
         };
         let mut row = columns.setting_pretty(&c.key);
-        row.extend([
-            p_text(", "),
-            format!("{n} vs {m}"),
-            format!(
-                "{} [{}, {}]",
-                pretty(Some(average), 2),
-                pretty(Some(lo), 2),
-                pretty(Some(hi), 2)
-            ),
-        ]);
+        row.extend([p_text(", "), i.cell.clone()]);
         t.pretty.push(row);
         let mut r = columns.setting_raw(&c.key);
-        r.extend([
-            p_text(";"),
-            n.to_string(),
-            m.to_string(),
-            raw(Some(average)),
-            raw(Some(lo)),
-            raw(Some(hi)),
-        ]);
+        r.extend([p_text(";"), i.runs.0.to_string(), i.runs.1.to_string()]);
+        r.extend(i.raw());
         t.raw.push(r);
     }
     if t.pretty.is_empty() {

@@ -373,12 +373,13 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
 /// are never covered.
 pub type RunSelection<'a> = &'a dyn Fn(&RunInfo) -> bool;
 
-/// `cfg` as it can be used for these runs: an error if `report.reference` names no setting of
-/// any run started in `dir` (a typo); without the reference, and a warning, if its runs have
-/// not finished yet (a sweep in progress), so that the rest of the report is still written.
+/// `cfg` as it can be used for the `selected` runs: an error if `report.reference` names no
+/// setting of any run started in `dir` (`reference_started` false: a typo); without the
+/// reference, and a warning, if its runs have not finished yet (a sweep in progress), so that
+/// the rest of the report is still written.
 fn with_reference_checked(
     cfg: &ReportConfig,
-    started: &[RunInfo],
+    reference_started: bool,
     selected: &[RunInfo],
     dir: &Path,
 ) -> anyhow::Result<ReportConfig> {
@@ -388,7 +389,7 @@ fn with_reference_checked(
     }
     let is_reference = |r: &&RunInfo| cells::Setting::of(r).is(&cfg.reference);
     anyhow::ensure!(
-        started.iter().any(|r| is_reference(&r)),
+        reference_started,
         "report.reference = {:?} names no setting of the runs in {} (a grid axis KEY=VALUE or variant=NAME)",
         cfg.reference,
         dir.display()
@@ -419,9 +420,11 @@ pub fn report(
     cfg.validate().map_err(anyhow::Error::msg)?;
     let mut runs = discover(experiment_dir)?;
     runs.retain(|r| r.config.is_some());
-    let started = runs.clone();
+    let reference_started = runs
+        .iter()
+        .any(|r| cells::Setting::of(r).is(&cfg.reference));
     runs.retain(|r| select(r));
-    let cfg = &with_reference_checked(cfg, &started, &runs, experiment_dir)?;
+    let cfg = &with_reference_checked(cfg, reference_started, &runs, experiment_dir)?;
     for (cell, keys) in cells::mixed_cells(&cells(&runs)) {
         eprintln!(
             "warning: the runs of cell {cell} differ in more than their seed ({}): an edited spec rerun into the same directory? They are pooled.",
