@@ -7,13 +7,14 @@
 use std::path::Path;
 
 use super::cells::{cells, CellColumns, CellKey, Setting};
+use super::comparison::{
+    decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
+};
 use super::figures::{color, palette, save, Axes, Band, Panel};
 use super::metrics::RunMetrics;
+use super::pairing::SeedScores;
 use super::runs::RunInfo;
-use super::stats::{
-    average_probability_of_improvement, bootstrap_ci, bootstrap_ci2, bootstrap_ci_strata, iqm,
-    mean, performance_profile, probability_of_improvement,
-};
+use super::stats::{bootstrap_ci, iqm, mean, performance_profile};
 use super::survival::{kaplan_meier, km_median, reached_by, Time};
 use super::table::{pretty, raw, Table};
 use super::ReportConfig;
@@ -260,65 +261,22 @@ pub fn write(
     let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
 
     // AERDPG against the others, per setting and p.
-    let settings = CellColumns::of(&keys, false);
-    let mut t = Table {
-        headers: settings.headers(),
-        csv_headers: settings.csv_headers(),
-        ..Table::default()
-    };
-    let versus = [Algorithm::Ddpg, Algorithm::PerDdpg];
-    for other in versus {
-        t.headers
-            .push(format!("P(AERDPG > {}) [{pct} CI]", other.label()));
-        t.csv_headers
-            .extend(["", "_ci_low", "_ci_high"].map(|x| format!("poi_over_{}{x}", other.name())));
-    }
-    let find = |setting: &Setting, p: f64, a: Algorithm| {
-        cells
-            .iter()
-            .find(|c| c.key.setting == *setting && c.p == p && c.key.algorithm() == a)
-    };
-    for c in cells
-        .iter()
-        .filter(|c| c.key.algorithm() == Algorithm::Aerdpg)
-    {
-        let others: Vec<Option<&CellRuns>> = versus
-            .iter()
-            .map(|a| find(&c.key.setting, c.p, *a))
-            .collect();
-        if others.iter().all(Option::is_none) {
-            continue;
-        }
-        let mut row = settings.pretty(&c.key, c.p);
-        let mut r = settings.raw(&c.key, c.p);
-        for o in others {
-            match o {
-                Some(o) => {
-                    let i = Improvement::of(&c.scores(), &o.scores(), cfg, &mut rng);
-                    r.extend(i.raw());
-                    row.push(i.cell);
-                }
-                None => {
-                    row.push("n/a".into());
-                    r.extend([String::new(), String::new(), String::new()]);
-                }
-            }
-        }
-        t.pretty.push(row);
-        t.raw.push(r);
-    }
-    if !t.pretty.is_empty() {
-        let intro = format!(
-            "# Probability of improvement\n\nP(AERDPG > X): the probability that a run of AERDPG has a higher late-stage score \
-             (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
-             Mann-Whitney U statistic over n m). 0.5: no difference; an interval that excludes 0.5 decides. {pct} percentile \
-             intervals from {} bootstrap resamples, each algorithm's runs resampled on their own.\n\n",
-            cfg.bootstrap_reps
-        );
-        md += "\n";
-        md += &t.write_all(out, "improvement", &intro, "Probability of improvement")?;
-    }
+    md += &improvement(out, &cells, cfg, &mut rng)?;
     md += &verdicts(out, &cells, cfg, &mut rng)?;
+    let seeds: Vec<SeedScores> = cells
+        .iter()
+        .map(|c| SeedScores {
+            key: &c.key,
+            p: c.p,
+            scores: c
+                .runs
+                .iter()
+                .zip(c.scores())
+                .filter_map(|((r, _), s)| Some((r.config.as_ref()?.seed, s)))
+                .collect(),
+        })
+        .collect();
+    md += &super::pairing::write(out, &seeds)?;
     // Tables this report does not write are removed, lest an earlier report's be read as its.
     remove_tables(out, &["over_reference", "over_reference_across_p"])?;
     if !cfg.reference.is_empty() {
@@ -326,6 +284,86 @@ pub fn write(
     }
     figures(out, &cells, cfg, &mut rng)?;
     Ok(md)
+}
+
+/// `improvement.{md,csv,tex}`: per setting and p, the probability that an AERDPG run has a
+/// higher late-stage score than a run of DDPG and of PER-DDPG, and what it decides.
+fn improvement(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let (settings, mut t) = cell_table(cells, false);
+    t.headers.extend([
+        "AERDPG against".to_string(),
+        format!("P(AERDPG > the other) [{pct} CI]"),
+    ]);
+    t.headers.extend(decision_headers());
+    t.csv_headers
+        .extend(["other", "p_better", "p_better_ci_low", "p_better_ci_high"].map(String::from));
+    t.csv_headers.extend(decision_csv_headers());
+    let mut rows = Vec::new();
+    for c in cells
+        .iter()
+        .filter(|c| c.key.algorithm() == Algorithm::Aerdpg)
+    {
+        for other in [Algorithm::Ddpg, Algorithm::PerDdpg] {
+            let Some(o) = same_cell(cells, c, other) else {
+                continue;
+            };
+            rows.push((
+                c,
+                other,
+                Improvement::of(&c.scores(), &o.scores(), cfg, rng),
+            ));
+        }
+    }
+    if rows.is_empty() {
+        return Ok(String::new());
+    }
+    let family: Vec<&Improvement> = rows.iter().map(|(_, _, i)| i).collect();
+    let words = Words {
+        better: "AERDPG better",
+        worse: "the other better",
+    };
+    let decisions = Decisions::of(&family, words, cfg);
+    for ((c, other, i), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
+        let mut row = settings.pretty(&c.key, c.p);
+        row.extend([other.label().to_string(), i.cell.clone()]);
+        row.extend(dp);
+        t.pretty.push(row);
+        let mut r = settings.raw(&c.key, c.p);
+        r.push(other.name().to_string());
+        r.extend(i.raw());
+        r.extend(dr);
+        t.raw.push(r);
+    }
+    let intro = format!(
+        "# Probability of improvement\n\nP(AERDPG > X): the probability that a run of AERDPG has a higher late-stage score \
+         (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
+         Mann-Whitney U statistic over n m). 0.5: no difference. {pct} percentile intervals from {} bootstrap resamples, \
+         each algorithm's runs resampled on their own. {}\n\n",
+        cfg.bootstrap_reps,
+        decisions_note(cfg, rows.len()),
+    );
+    let md = t.write_all(out, "improvement", &intro, "Probability of improvement")?;
+    Ok(format!("\n{md}"))
+}
+
+/// The cell of algorithm `a` with the same setting and p as `c`.
+fn same_cell<'a>(
+    cells: &'a [CellRuns<'a>],
+    c: &CellRuns,
+    a: Algorithm,
+) -> Option<&'a CellRuns<'a>> {
+    cells
+        .iter()
+        .find(|o| o.key.setting == c.key.setting && o.p == c.p && o.key.algorithm() == a)
 }
 
 /// An empty table whose first columns name the cells' settings and p (and the algorithm, when
@@ -401,22 +439,6 @@ impl Claim {
     }
 }
 
-/// Fewest runs on each side for a verdict: below it the bootstrap interval of a probability
-/// of improvement is too coarse to decide anything (one run against one gives 0 or 1 exactly).
-const MIN_RUNS_FOR_VERDICT: usize = 5;
-
-/// What an interval of P(AERDPG better) says: above 0.5 the claim holds, below it the other
-/// algorithm is better, across it the runs cannot tell.
-fn verdict(lo: f64, hi: f64) -> &'static str {
-    if lo > 0.5 {
-        "holds"
-    } else if hi < 0.5 {
-        "does not hold (the other is better)"
-    } else {
-        "not resolved"
-    }
-}
-
 /// `verdicts.{md,csv,tex}`: each of the paper's Table 2 claims for AERDPG (per setting, p and
 /// other algorithm), the paper's own two numbers, the probability that an AERDPG run is better
 /// by the claim's measure than a run of the other with its interval, and the verdict it gives.
@@ -433,8 +455,8 @@ fn verdicts(
         "than".into(),
         "paper: AERDPG vs the other".into(),
         format!("P(an AERDPG run is better) [{pct} CI]"),
-        "verdict".into(),
     ]);
+    t.headers.extend(decision_headers());
     t.csv_headers.extend(
         [
             "claim",
@@ -447,18 +469,17 @@ fn verdicts(
             "p_better_ci_high",
             "runs_aerdpg",
             "runs_other",
-            "verdict",
         ]
         .map(String::from),
     );
+    t.csv_headers.extend(decision_csv_headers());
+    let mut rows = Vec::new();
     for a in cells
         .iter()
         .filter(|c| c.key.algorithm() == Algorithm::Aerdpg)
     {
         for other in [Algorithm::Ddpg, Algorithm::PerDdpg] {
-            let Some(o) = cells.iter().find(|c| {
-                c.key.setting == a.key.setting && c.p == a.p && c.key.algorithm() == other
-            }) else {
+            let Some(o) = same_cell(cells, a, other) else {
                 continue;
             };
             for claim in Claim::ALL {
@@ -468,59 +489,62 @@ fn verdicts(
                         .map(|(r, m)| claim.value(failed(r), m))
                         .collect()
                 };
-                let (x, y) = (values(a), values(o));
-                let better = Improvement::of(&x, &y, cfg, rng);
-                let paper = super::paper::table2(Algorithm::Aerdpg, a.p)
-                    .zip(super::paper::table2(other, a.p))
-                    .map(|(pa, po)| claim.paper(pa, po));
-                let decision = if x.len().min(y.len()) < MIN_RUNS_FOR_VERDICT {
-                    "too few runs"
-                } else {
-                    verdict(better.lo, better.hi)
-                };
-                let digits = if claim == Claim::Sooner { 0 } else { 2 };
-                let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
-                    let ahead = if ahead {
-                        "AERDPG ahead"
-                    } else {
-                        "the other ahead"
-                    };
-                    let (pa, po) = (pretty(Some(pa), digits), pretty(Some(po), digits));
-                    format!("{pa} vs {po} ({ahead})")
-                });
-                let mut row = settings.pretty(&a.key, a.p);
-                row.extend([
-                    claim.text(cfg.threshold),
-                    other.label().to_string(),
-                    paper_text,
-                    better.cell.clone(),
-                    decision.to_string(),
-                ]);
-                t.pretty.push(row);
-                let mut r = settings.raw(&a.key, a.p);
-                let (pa, po, ahead) = paper
-                    .map_or((None, None, String::new()), |(pa, po, ahead)| {
-                        (Some(pa), Some(po), ahead.to_string())
-                    });
-                r.extend([
-                    format!("{claim:?}"),
-                    other.name().to_string(),
-                    raw(pa),
-                    raw(po),
-                    ahead,
-                ]);
-                r.extend(better.raw());
-                r.extend([
-                    x.len().to_string(),
-                    y.len().to_string(),
-                    decision.to_string(),
-                ]);
-                t.raw.push(r);
+                let better = Improvement::of(&values(a), &values(o), cfg, rng);
+                rows.push((a, other, claim, better));
             }
         }
     }
-    if t.pretty.is_empty() {
+    if rows.is_empty() {
         return Ok(String::new());
+    }
+    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
+    let words = Words {
+        better: "holds",
+        worse: "does not hold (the other is better)",
+    };
+    let decisions = Decisions::of(&family, words, cfg);
+    for ((a, other, claim, better), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
+        let paper = super::paper::table2(Algorithm::Aerdpg, a.p)
+            .zip(super::paper::table2(*other, a.p))
+            .map(|(pa, po)| claim.paper(pa, po));
+        let digits = if *claim == Claim::Sooner { 0 } else { 2 };
+        let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
+            let ahead = if ahead {
+                "AERDPG ahead"
+            } else {
+                "the other ahead"
+            };
+            let (pa, po) = (pretty(Some(pa), digits), pretty(Some(po), digits));
+            format!("{pa} vs {po} ({ahead})")
+        });
+        let mut row = settings.pretty(&a.key, a.p);
+        row.extend([
+            claim.text(cfg.threshold),
+            other.label().to_string(),
+            paper_text,
+            better.cell.clone(),
+        ]);
+        row.extend(dp);
+        t.pretty.push(row);
+        let mut r = settings.raw(&a.key, a.p);
+        let (pa, po, ahead) = paper.map_or((None, None, String::new()), |(pa, po, ahead)| {
+            (Some(pa), Some(po), ahead.to_string())
+        });
+        r.extend([
+            format!("{claim:?}"),
+            other.name().to_string(),
+            raw(pa),
+            raw(po),
+            ahead,
+        ]);
+        r.extend(better.raw());
+        let (n, m) = better.runs();
+        r.extend([n.to_string(), m.to_string()]);
+        r.extend(dr);
+        t.raw.push(r);
     }
     let intro = format!(
         "\n# The paper's Table 2 claims, decided\n\nEach claim of the paper's Table 2 for AERDPG against DDPG and \
@@ -529,14 +553,10 @@ fn verdicts(
          fewer episodes to {} (a run that never reaches it is behind every run that does: censored, not dropped), a higher \
          average reward, a lower reward variance (both over the late stage, as in Table 2); a failed run is worst on \
          reward and variance. {pct} percentile intervals from {} bootstrap resamples, each algorithm's runs resampled on \
-         their own. The claim holds when the interval lies above 0.5, does not hold when it lies below, and is not resolved \
-         when it spans 0.5; with fewer than {} runs on a side there are too few runs to decide. The level is per claim: \
-         of {} claims decided at {pct} each, about {:.1} may be decided wrongly by chance.\n\n",
+         their own. The claim holds when the interval lies above 0.5 and does not hold when it lies below. {}\n\n",
         cfg.threshold,
         cfg.bootstrap_reps,
-        MIN_RUNS_FOR_VERDICT,
-        t.pretty.len(),
-        t.pretty.len() as f64 * (1.0 - cfg.confidence)
+        decisions_note(cfg, rows.len()),
     );
     Ok(t.write_all(
         out,
@@ -544,74 +564,6 @@ fn verdicts(
         &intro,
         "The paper's Table 2 claims, decided",
     )?)
-}
-
-/// The probability that a run with values `a` is better than one with values `b` (higher is
-/// better), with its interval.
-struct Improvement {
-    p: f64,
-    lo: f64,
-    hi: f64,
-    /// The runs on each side (over every stratum).
-    runs: (usize, usize),
-    /// The table cell: "p [lo, hi] (n vs m runs)".
-    cell: String,
-}
-
-impl Improvement {
-    fn of(a: &[f64], b: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
-        let p = probability_of_improvement(a, b);
-        let (lo, hi) = bootstrap_ci2(
-            a,
-            b,
-            probability_of_improvement,
-            cfg.bootstrap_reps,
-            cfg.confidence,
-            rng,
-        );
-        Self::new(p, lo, hi, a.len(), b.len())
-    }
-
-    /// The probability averaged over strata (`(a, b)` pairs: the values of p), with its
-    /// stratified-bootstrap interval; the runs counted over all strata.
-    fn across(strata: &[(Vec<f64>, Vec<f64>)], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
-        let refs: Vec<(&[f64], &[f64])> = strata
-            .iter()
-            .map(|(x, y)| (x.as_slice(), y.as_slice()))
-            .collect();
-        let (lo, hi) = bootstrap_ci_strata(
-            &refs,
-            average_probability_of_improvement,
-            cfg.bootstrap_reps,
-            cfg.confidence,
-            rng,
-        );
-        let (n, m) = strata
-            .iter()
-            .fold((0, 0), |(n, m), (x, y)| (n + x.len(), m + y.len()));
-        Self::new(average_probability_of_improvement(strata), lo, hi, n, m)
-    }
-
-    fn new(p: f64, lo: f64, hi: f64, runs_a: usize, runs_b: usize) -> Self {
-        let cell = format!(
-            "{} [{}, {}] ({runs_a} vs {runs_b} runs)",
-            pretty(Some(p), 2),
-            pretty(Some(lo), 2),
-            pretty(Some(hi), 2),
-        );
-        Self {
-            p,
-            lo,
-            hi,
-            runs: (runs_a, runs_b),
-            cell,
-        }
-    }
-
-    /// The three CSV values.
-    fn raw(&self) -> [String; 3] {
-        [raw(Some(self.p)), raw(Some(self.lo)), raw(Some(self.hi))]
-    }
 }
 
 /// Removes the `.md`, `.csv` and `.tex` of each table `stem` from `out`, where they exist.
@@ -653,19 +605,30 @@ fn over_reference(
     let (columns, mut t) = cell_table(cells, true);
     t.headers
         .push(format!("P(setting > {}) [{pct} CI]", cfg.reference));
+    t.headers.extend(decision_headers());
     t.csv_headers
         .extend(["poi_over_reference", "ci_low", "ci_high"].map(String::from));
+    t.csv_headers.extend(decision_csv_headers());
+    let mut rows = Vec::new();
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
         let Some(base) = reference_cell(cells, c, cfg) else {
             continue;
         };
-        let i = Improvement::of(&c.scores(), &base.scores(), cfg, rng);
-        let values = i.raw();
+        rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg, rng)));
+    }
+    let family: Vec<&Improvement> = rows.iter().map(|(_, i)| i).collect();
+    let decisions = Decisions::of(&family, SETTING_WORDS, cfg);
+    for ((c, i), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
         let mut row = columns.pretty(&c.key, c.p);
-        row.push(i.cell);
+        row.push(i.cell.clone());
+        row.extend(dp);
         t.pretty.push(row);
         let mut r = columns.raw(&c.key, c.p);
-        r.extend(values);
+        r.extend(i.raw());
+        r.extend(dr);
         t.raw.push(r);
     }
     // A reference that names nothing was refused before (`with_reference_checked`); here only
@@ -676,8 +639,12 @@ fn over_reference(
     let intro = format!(
         "\n# Probability of improvement over {}\n\nP(setting > reference): the probability that a run of the \
          setting has a higher late-stage score than a run of the reference setting, same algorithm and p (ties one half); \
-         {pct} percentile intervals from {} bootstrap resamples, each setting's runs resampled on their own.\n\n",
-        cfg.reference, cfg.bootstrap_reps
+         {pct} percentile intervals from {} bootstrap resamples, each setting's runs resampled on their own. Every \
+         comparison here shares the reference's runs: a lucky or unlucky reference moves them all together, which the \
+         family-wise column allows for. {}\n\n",
+        cfg.reference,
+        cfg.bootstrap_reps,
+        decisions_note(cfg, rows.len()),
     );
     let mut md = t.write_all(
         out,
@@ -707,6 +674,7 @@ fn over_reference_across_p(
         "p".to_string(),
         format!("average P(setting > {}) [{pct} CI]", cfg.reference),
     ]);
+    t.headers.extend(decision_headers());
     t.csv_headers.extend(
         [
             "p_values",
@@ -718,7 +686,9 @@ fn over_reference_across_p(
         ]
         .map(String::from),
     );
+    t.csv_headers.extend(decision_csv_headers());
     let mut done: Vec<(&Setting, Algorithm)> = Vec::new();
+    let mut rows = Vec::new();
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
         let group = (&c.key.setting, c.key.algorithm());
         if done.contains(&group) {
@@ -740,7 +710,17 @@ fn over_reference_across_p(
         if strata.len() < 2 {
             continue;
         }
-        let i = Improvement::across(&strata, cfg, rng);
+        rows.push((c, ps, Improvement::across(&strata, cfg, rng)));
+    }
+    if rows.is_empty() {
+        return Ok(String::new());
+    }
+    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
+    let decisions = Decisions::of(&family, SETTING_WORDS, cfg);
+    for ((c, ps, i), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
         let p_text = |sep: &str| {
             ps.iter()
                 .map(|p| p.to_string())
@@ -749,23 +729,23 @@ fn over_reference_across_p(
         };
         let mut row = columns.setting_pretty(&c.key);
         row.extend([p_text(", "), i.cell.clone()]);
+        row.extend(dp);
         t.pretty.push(row);
+        let (n, m) = i.runs();
         let mut r = columns.setting_raw(&c.key);
-        r.extend([p_text(";"), i.runs.0.to_string(), i.runs.1.to_string()]);
+        r.extend([p_text(";"), n.to_string(), m.to_string()]);
         r.extend(i.raw());
+        r.extend(dr);
         t.raw.push(r);
-    }
-    if t.pretty.is_empty() {
-        return Ok(String::new());
     }
     let intro = format!(
         "\n# Probability of improvement over {}, across p\n\nThe probability of improvement of the table above \
          (late-stage score, same algorithm and p, ties one half) averaged over the values of p at which both the setting \
          and the reference ran, each p weighing the same (rliable's average probability of improvement across tasks). \
-         {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. An \
-         interval above 0.5: the setting beats the reference; below: the reference is better; across 0.5: these runs \
-         cannot tell. The level is per setting.\n\n",
-        cfg.reference, cfg.bootstrap_reps
+         {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. {}\n\n",
+        cfg.reference,
+        cfg.bootstrap_reps,
+        decisions_note(cfg, rows.len()),
     );
     Ok(t.write_all(
         out,
@@ -774,6 +754,12 @@ fn over_reference_across_p(
         "Probability of improvement over the reference, across p",
     )?)
 }
+
+/// How the comparisons with the reference word their verdicts.
+const SETTING_WORDS: Words = Words {
+    better: "better than the reference",
+    worse: "behind the reference",
+};
 
 /// Kaplan-Meier curves (share of runs that have reached the threshold by each episode) and
 /// performance profiles (share of runs whose late-stage score exceeds tau), one panel per p.
@@ -889,7 +875,7 @@ fn figures(
 
 #[cfg(test)]
 mod tests {
-    use super::{verdict, Claim};
+    use super::Claim;
     use crate::report::metrics::RunMetrics;
     use crate::report::stats::probability_of_improvement;
 
@@ -938,14 +924,5 @@ mod tests {
         let (aerdpg, ddpg) = ((-16.2, 30.9, 647.0), (-18.4, 41.4, 732.0));
         assert!(Claim::ALL.iter().all(|c| c.paper(aerdpg, ddpg).2));
         assert!(Claim::ALL.iter().all(|c| !c.paper(ddpg, aerdpg).2));
-    }
-
-    #[test]
-    fn an_interval_decides_only_when_it_excludes_one_half() {
-        assert_eq!(verdict(0.51, 1.0), "holds");
-        assert_eq!(verdict(0.0, 0.49), "does not hold (the other is better)");
-        for (lo, hi) in [(0.5, 1.0), (0.0, 0.5), (0.2, 0.8)] {
-            assert_eq!(verdict(lo, hi), "not resolved");
-        }
     }
 }

@@ -2,9 +2,12 @@
 
 pub mod cells;
 pub mod claims;
+pub mod comparison;
 pub mod controllers;
+pub mod decide;
 pub mod figures;
 pub mod metrics;
+pub mod pairing;
 pub mod paper;
 pub mod run_table;
 pub mod runs;

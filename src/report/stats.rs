@@ -113,8 +113,19 @@ pub fn bootstrap_ci_strata(
     confidence: f64,
     rng: &mut RunRng,
 ) -> (f64, f64) {
-    if strata.is_empty() || strata.iter().any(|(x, y)| x.is_empty() || y.is_empty()) || reps == 0 {
-        return (f64::NAN, f64::NAN);
+    percentile_interval(&bootstrap_strata(strata, statistic, reps, rng), confidence)
+}
+
+/// The statistic of `reps` stratified resamples (as [`bootstrap_ci_strata`] draws them),
+/// sorted; empty if any sample is empty.
+pub fn bootstrap_strata(
+    strata: &[(&[f64], &[f64])],
+    statistic: impl Fn(&[(Vec<f64>, Vec<f64>)]) -> f64,
+    reps: usize,
+    rng: &mut RunRng,
+) -> Vec<f64> {
+    if strata.is_empty() || strata.iter().any(|(x, y)| x.is_empty() || y.is_empty()) {
+        return Vec::new();
     }
     let mut resample: Vec<(Vec<f64>, Vec<f64>)> = strata
         .iter()
@@ -132,10 +143,19 @@ pub fn bootstrap_ci_strata(
         })
         .collect();
     stats.sort_by(f64::total_cmp);
+    stats
+}
+
+/// The central percentile interval at `confidence` of sorted resampled statistics
+/// (interpolated quantiles); NaN bounds for none.
+pub fn percentile_interval(sorted: &[f64], confidence: f64) -> (f64, f64) {
+    if sorted.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
     let tail = (1.0 - confidence) / 2.0;
     (
-        crate::metrics::quantile(&stats, tail),
-        crate::metrics::quantile(&stats, 1.0 - tail),
+        crate::metrics::quantile(sorted, tail),
+        crate::metrics::quantile(sorted, 1.0 - tail),
     )
 }
 

@@ -1,0 +1,373 @@
+//! One comparison of two sets of runs by the probability of improvement, and the columns
+//! every comparing table ends with: the verdict, its family-wise reading, and what the runs
+//! can decide (the definitions are in [`super::decide`]).
+
+use super::decide::{bootstrap_p_value, detectable_p, holm, runs_needed, LargeEffect};
+use super::stats::{
+    average_probability_of_improvement, bootstrap_strata, percentile_interval,
+    probability_of_improvement,
+};
+use super::table::{pretty, raw};
+use super::ReportConfig;
+use crate::rng::RunRng;
+
+/// Fewest runs on each side for a verdict: below it the bootstrap interval of a probability
+/// of improvement is too coarse to decide anything (one run against one gives 0 or 1 exactly).
+pub const MIN_RUNS_FOR_VERDICT: usize = 5;
+
+/// The probability that a run with values `a` is better than one with values `b` (higher is
+/// better), with its interval and bootstrap p-value.
+#[derive(Debug, Clone)]
+pub struct Improvement {
+    /// P(a > b) + P(a = b) / 2, averaged over strata.
+    pub p: f64,
+    /// Lower bound of the percentile interval.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+    /// Two-sided bootstrap p-value of P = 1/2.
+    pub p_value: f64,
+    /// Runs on each side, per stratum.
+    pub strata: Vec<(usize, usize)>,
+    /// The table cell: "p [lo, hi] (n vs m runs)".
+    pub cell: String,
+}
+
+impl Improvement {
+    /// The probability of improvement of `a` over `b` with its interval from independent
+    /// resamples of each side.
+    pub fn of(a: &[f64], b: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
+        let resamples = bootstrap_strata(
+            &[(a, b)],
+            |s| probability_of_improvement(&s[0].0, &s[0].1),
+            cfg.bootstrap_reps,
+            rng,
+        );
+        Self::new(
+            probability_of_improvement(a, b),
+            &resamples,
+            cfg,
+            vec![(a.len(), b.len())],
+        )
+    }
+
+    /// The probability averaged over strata (`(a, b)` pairs: the values of p), with its
+    /// stratified-bootstrap interval.
+    pub fn across(strata: &[(Vec<f64>, Vec<f64>)], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
+        let refs: Vec<(&[f64], &[f64])> = strata
+            .iter()
+            .map(|(x, y)| (x.as_slice(), y.as_slice()))
+            .collect();
+        let resamples = bootstrap_strata(
+            &refs,
+            average_probability_of_improvement,
+            cfg.bootstrap_reps,
+            rng,
+        );
+        let sizes = strata.iter().map(|(x, y)| (x.len(), y.len())).collect();
+        Self::new(
+            average_probability_of_improvement(strata),
+            &resamples,
+            cfg,
+            sizes,
+        )
+    }
+
+    fn new(p: f64, resamples: &[f64], cfg: &ReportConfig, strata: Vec<(usize, usize)>) -> Self {
+        let (lo, hi) = percentile_interval(resamples, cfg.confidence);
+        let (n, m) = strata.iter().fold((0, 0), |(n, m), (x, y)| (n + x, m + y));
+        let cell = format!(
+            "{} [{}, {}] ({n} vs {m} runs)",
+            pretty(Some(p), 2),
+            pretty(Some(lo), 2),
+            pretty(Some(hi), 2),
+        );
+        Self {
+            p,
+            lo,
+            hi,
+            p_value: bootstrap_p_value(resamples),
+            strata,
+            cell,
+        }
+    }
+
+    /// Runs on each side over every stratum.
+    pub fn runs(&self) -> (usize, usize) {
+        self.strata
+            .iter()
+            .fold((0, 0), |(n, m), (x, y)| (n + x, m + y))
+    }
+
+    /// The three CSV values: P and its interval.
+    pub fn raw(&self) -> [String; 3] {
+        [raw(Some(self.p)), raw(Some(self.lo)), raw(Some(self.hi))]
+    }
+
+    /// What the interval decides on its own.
+    pub fn verdict(&self) -> Verdict {
+        if self
+            .strata
+            .iter()
+            .any(|&(n, m)| n.min(m) < MIN_RUNS_FOR_VERDICT)
+        {
+            Verdict::TooFewRuns
+        } else if self.lo > 0.5 {
+            Verdict::Better
+        } else if self.hi < 0.5 {
+            Verdict::Worse
+        } else {
+            Verdict::NotResolved
+        }
+    }
+}
+
+/// What a comparison decides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The interval lies above 1/2.
+    Better,
+    /// The interval lies below 1/2.
+    Worse,
+    /// The interval spans 1/2.
+    NotResolved,
+    /// Fewer than [`MIN_RUNS_FOR_VERDICT`] runs on a side.
+    TooFewRuns,
+}
+
+/// How a table words its verdicts: what "better" and "worse" mean in it.
+#[derive(Debug, Clone, Copy)]
+pub struct Words {
+    /// The first side is better.
+    pub better: &'static str,
+    /// The second side is better.
+    pub worse: &'static str,
+}
+
+impl Words {
+    /// A verdict in these words.
+    pub fn of(self, v: Verdict) -> &'static str {
+        match v {
+            Verdict::Better => self.better,
+            Verdict::Worse => self.worse,
+            Verdict::NotResolved => "not resolved",
+            Verdict::TooFewRuns => "too few runs",
+        }
+    }
+}
+
+/// The columns that end every comparing table, after its P cell: the verdict, the
+/// family-wise verdict (Holm over the table's comparisons), the large-effect reading, the
+/// smallest P the runs detect, and the runs a side an unresolved comparison's P would need.
+pub struct Decisions {
+    /// Markdown/LaTeX cells per comparison, in the order given.
+    pub pretty: Vec<Vec<String>>,
+    /// CSV cells per comparison.
+    pub raw: Vec<Vec<String>>,
+}
+
+/// The Markdown/LaTeX headers of [`Decisions`].
+pub fn decision_headers() -> Vec<String> {
+    [
+        "verdict",
+        "family-wise (Holm)",
+        "large effect (P > 0.75, or < 0.25 against)",
+        "smallest P detectable (80 % power)",
+        "runs a side its P would need (planning)",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// The CSV headers of [`Decisions`].
+pub fn decision_csv_headers() -> Vec<String> {
+    [
+        "verdict",
+        "p_value",
+        "holm_p_value",
+        "family_verdict",
+        "large_effect",
+        "detectable_p",
+        "runs_needed_per_side",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+impl Decisions {
+    /// The decision columns of a family of comparisons (one table), worded by `words`. Holm's
+    /// step-down runs over the comparisons that have enough runs for a verdict.
+    pub fn of(family: &[&Improvement], words: Words, cfg: &ReportConfig) -> Self {
+        let alpha = 1.0 - cfg.confidence;
+        let decidable: Vec<f64> = family
+            .iter()
+            .map(|i| {
+                if i.verdict() == Verdict::TooFewRuns {
+                    f64::NAN
+                } else {
+                    i.p_value
+                }
+            })
+            .collect();
+        let adjusted = holm(&decidable);
+        let mut out = Decisions {
+            pretty: Vec::new(),
+            raw: Vec::new(),
+        };
+        for (i, &adj) in family.iter().zip(&adjusted) {
+            let verdict = i.verdict();
+            let family_verdict = match verdict {
+                Verdict::Better | Verdict::Worse if adj > alpha => Verdict::NotResolved,
+                v => v,
+            };
+            // One or two runs a side give degenerate intervals ([1, 1] for one against one):
+            // they show no effect, large or small.
+            let large = (verdict != Verdict::TooFewRuns).then(|| LargeEffect::of(i.lo, i.hi));
+            let detectable = detectable_p(&i.strata, cfg.confidence);
+            let needed = (verdict == Verdict::NotResolved)
+                .then(|| runs_needed(i.p, i.strata.len(), cfg.confidence))
+                .flatten();
+            let detectable_text = if detectable < 1.0 {
+                pretty(Some(detectable), 2)
+            } else {
+                "none below 1".into()
+            };
+            let needed_text = match (verdict, needed) {
+                (Verdict::NotResolved, Some(n)) => format!("~{n}"),
+                (Verdict::NotResolved, None) => "none (P = 0.5)".into(),
+                _ => "-".into(),
+            };
+            out.pretty.push(vec![
+                words.of(verdict).to_string(),
+                words.of(family_verdict).to_string(),
+                large.map_or("-", LargeEffect::text).to_string(),
+                detectable_text,
+                needed_text,
+            ]);
+            out.raw.push(vec![
+                words.of(verdict).to_string(),
+                raw(Some(i.p_value)),
+                raw(Some(adj)),
+                words.of(family_verdict).to_string(),
+                large.map_or("", LargeEffect::code).to_string(),
+                raw(Some(detectable)),
+                needed.map_or(String::new(), |n| n.to_string()),
+            ]);
+        }
+        out
+    }
+}
+
+/// The paragraph that explains [`Decisions`] in a table's intro, for a family of `family`
+/// comparisons.
+pub fn decisions_note(cfg: &ReportConfig, family: usize) -> String {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    format!(
+        "Verdict: an interval above 0.5 decides for the first side, below 0.5 for the second, across 0.5 the runs cannot \
+         tell; with fewer than {MIN_RUNS_FOR_VERDICT} runs on a side there are too few runs to decide. The level is per \
+         comparison: of {family} comparisons decided at {pct} each, about {:.1} may be decided wrongly by chance. \
+         Family-wise: the same verdict kept only where Holm's step-down over the table's {family} comparisons (two-sided \
+         bootstrap p-values of P = 0.5) still decides it at {pct}, so that the chance of any wrong verdict in the table is \
+         at most {:.0} %; comparisons that share runs (a shared reference, one algorithm against two) rise and fall \
+         together, and this reading does not assume otherwise. Large effect: the interval entirely above 0.75 (shown), \
+         entirely below 0.25 (shown against), or inside (0.25, 0.75) (ruled out either way; ruled out on one side only \
+         when the interval stays off just that side). Smallest P detectable: the P that a two-sided rank test at {pct} \
+         detects with 80 % power with the runs at hand (Noether's formula). Runs a side its P would need: for an \
+         unresolved comparison, the runs on each side (per p, where P is averaged over p) with which a true P equal to \
+         the observed one would be detected at 80 % power: a planning figure, not a result (the observed P is itself \
+         uncertain).",
+        family as f64 * (1.0 - cfg.confidence),
+        (1.0 - cfg.confidence) * 100.0,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> ReportConfig {
+        ReportConfig {
+            bootstrap_reps: 2000,
+            ..ReportConfig::default()
+        }
+    }
+
+    fn interval(lo: f64, hi: f64, runs: usize) -> Improvement {
+        Improvement {
+            p: (lo + hi) / 2.0,
+            lo,
+            hi,
+            p_value: f64::NAN,
+            strata: vec![(runs, runs)],
+            cell: String::new(),
+        }
+    }
+
+    #[test]
+    fn an_interval_decides_only_when_it_excludes_one_half() {
+        assert_eq!(interval(0.51, 1.0, 10).verdict(), Verdict::Better);
+        assert_eq!(interval(0.0, 0.49, 10).verdict(), Verdict::Worse);
+        for (lo, hi) in [(0.5, 1.0), (0.0, 0.5), (0.2, 0.8)] {
+            assert_eq!(interval(lo, hi, 10).verdict(), Verdict::NotResolved);
+        }
+        assert_eq!(interval(0.9, 1.0, 4).verdict(), Verdict::TooFewRuns);
+    }
+
+    #[test]
+    fn a_decided_comparison_can_fall_family_wise() {
+        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(3);
+        let c = cfg();
+        // Clearly apart: decided alone and in a family of six.
+        let high: Vec<f64> = (0..10).map(|i| 10.0 + i as f64).collect();
+        let low: Vec<f64> = (0..10).map(|i| i as f64).collect();
+        let clear = Improvement::of(&high, &low, &c, &mut rng);
+        // Overlapping by a little: P = 0.79, decided alone at 95 % but with a p-value
+        // that Holm's step-down over six comparisons does not keep.
+        let a: Vec<f64> = (0..10).map(|i| i as f64 + 3.0).collect();
+        let b: Vec<f64> = (0..10).map(|i| i as f64 - 0.5).collect();
+        let near = Improvement::of(&a, &b, &c, &mut rng);
+        assert_eq!(near.verdict(), Verdict::Better, "{near:?}");
+        assert!(near.p_value < 0.05 && 6.0 * near.p_value > 0.05, "{near:?}");
+        let same = Improvement::of(&a, &a, &c, &mut rng);
+        let family = [&clear, &near, &same, &same, &same, &same];
+        let words = Words {
+            better: "better",
+            worse: "worse",
+        };
+        let d = Decisions::of(&family, words, &c);
+        assert_eq!(d.pretty[0][0], "better");
+        assert_eq!(d.pretty[0][1], "better");
+        assert_eq!(d.pretty[1][0], "better");
+        assert_eq!(d.pretty[1][1], "not resolved");
+        assert_eq!(d.pretty[2][0], "not resolved");
+        // The unresolved one at P = 0.5 needs no finite number of runs; the decided ones none.
+        assert_eq!(d.pretty[2][4], "none (P = 0.5)");
+        assert_eq!(d.pretty[0][4], "-");
+        assert_eq!(d.pretty[0][2], "shown (P > 0.75)");
+        assert_eq!(d.pretty[0][3], "0.86");
+        // Alone, the near one keeps its verdict family-wise too.
+        let d = Decisions::of(&[&near], words, &c);
+        assert_eq!(d.pretty[0][1], "better");
+    }
+
+    #[test]
+    fn too_few_runs_are_not_counted_in_the_family() {
+        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(4);
+        let c = cfg();
+        let high: Vec<f64> = (0..10).map(|i| 10.0 + i as f64).collect();
+        let low: Vec<f64> = (0..10).map(|i| i as f64).collect();
+        let clear = Improvement::of(&high, &low, &c, &mut rng);
+        let few = Improvement::of(&high[..2], &low[..2], &c, &mut rng);
+        assert_eq!(few.verdict(), Verdict::TooFewRuns);
+        let words = Words {
+            better: "b",
+            worse: "w",
+        };
+        let d = Decisions::of(&[&clear, &few], words, &c);
+        assert_eq!(d.raw[1][3], "too few runs");
+        assert_eq!(d.pretty[1][2], "-");
+        assert_eq!(d.raw[1][2], "");
+        // Holm over one comparison: the p-value itself.
+        assert_eq!(d.raw[0][2], raw(Some(clear.p_value)));
+    }
+}
