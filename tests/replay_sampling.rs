@@ -37,23 +37,37 @@ fn prime(s: &mut dyn Sampler) {
         s.on_insert(slot, slot + 1);
     }
     let idx: Vec<usize> = (0..L).collect();
-    s.update(&idx, &TD);
+    s.update_priorities(&idx, &TD);
 }
 
 /// Draws BATCHES batches without updating priorities; returns the counts per slot.
 fn counts(s: &mut dyn Sampler, seed: u64) -> Vec<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut idx = vec![0; BATCH];
-    let mut w = vec![0.0; BATCH];
     let mut c = vec![0.0; L];
     for _ in 0..BATCHES {
-        s.sample(L, &mut rng, &mut idx, &mut w);
+        s.sample(L, &mut rng, &mut idx);
         for &i in &idx {
             assert!(i < L, "sampled an empty slot {i}");
             c[i] += 1.0;
         }
     }
     c
+}
+
+/// Draws a batch and, where the sampler weighs, its importance weights; true if it weighs.
+fn draw(
+    s: &mut dyn Sampler,
+    len: usize,
+    rng: &mut ChaCha8Rng,
+    idx: &mut [usize],
+    w: &mut [f32],
+) -> bool {
+    s.sample(len, rng, idx);
+    if s.weighted() {
+        s.importance_weights(len, idx, w);
+    }
+    s.weighted()
 }
 
 fn chi_square(counts: &[f64], probs: &[f64]) -> f64 {
@@ -185,7 +199,7 @@ fn importance_weights_equal_the_formula() {
     prime(&mut s);
     let mut rng = ChaCha8Rng::seed_from_u64(6);
     let (mut idx, mut w) = (vec![0; 8], vec![0.0f32; 8]);
-    assert!(s.sample(L, &mut rng, &mut idx, &mut w));
+    assert!(draw(&mut s, L, &mut rng, &mut idx, &mut w));
     let probs = proportional(0.6, c.eps);
     let raw: Vec<f64> = idx
         .iter()
@@ -209,9 +223,9 @@ fn importance_weights_equal_the_formula() {
     let mut s2 = Prioritized::new(&c2, 1);
     s2.on_insert(0, 1);
     s2.on_insert(1, 2);
-    s2.update(&[0, 1], &[0.8, 0.2]);
+    s2.update_priorities(&[0, 1], &[0.8, 0.2]);
     let (mut idx2, mut w2) = (vec![0; 64], vec![0.0f32; 64]);
-    s2.sample(2, &mut rng, &mut idx2, &mut w2);
+    assert!(draw(&mut s2, 2, &mut rng, &mut idx2, &mut w2));
     assert!(idx2.contains(&0) && idx2.contains(&1));
     for (i, w) in idx2.iter().zip(&w2) {
         let expect = if *i == 0 { 0.25 } else { 1.0 };
@@ -223,7 +237,7 @@ fn importance_weights_equal_the_formula() {
     c3.beta_start = 0.7;
     let mut s3 = Adaptive::new(&c3, 10);
     prime(&mut s3);
-    assert!(s3.sample(L, &mut rng, &mut idx, &mut w));
+    assert!(draw(&mut s3, L, &mut rng, &mut idx, &mut w));
     let probs = mixture(1.0, 0.05, c3.eps);
     let raw: Vec<f64> = idx
         .iter()
@@ -236,7 +250,7 @@ fn importance_weights_equal_the_formula() {
     // Without importance sampling the paper's AERDPG reports no weights.
     let mut s4 = Adaptive::new(&cfg(1.0, 0.05), 10);
     prime(&mut s4);
-    assert!(!s4.sample(L, &mut rng, &mut idx, &mut w));
+    assert!(!draw(&mut s4, L, &mut rng, &mut idx, &mut w));
 }
 
 #[test]
@@ -244,25 +258,52 @@ fn priorities_follow_their_slots_through_fifo_wrap_around() {
     let mut c = cfg(1.0, 0.0);
     c.capacity = 4;
     c.eps = 0.0;
-    let mut buffer = ReplayBuffer::new(4);
-    let mut s = Prioritized::new(&c, 1);
+    // The buffer tells its sampler of every push.
+    let mut buffer = ReplayBuffer::new(4, 2, Prioritized::new(&c, 1));
     let state = [0.0; 7];
+    let mut batch = auvtrack::agent::Batch::zeros(2);
     for k in 0..4 {
-        let slot = buffer.push(&state, [0.0, 0.0], k as f64, &state);
-        s.on_insert(slot, buffer.len());
+        buffer.push(&state, [0.0, 0.0], k as f64, &state);
     }
-    s.update(&[0, 1, 2, 3], &[0.5, 3.0, 0.25, 1.0]);
+    // A batch drawn from slots 1 and 3 (all at priority 1: the strata are slots 0-1 and 2-3)
+    // gets their TD errors back as priorities.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let sample = buffer.sample(&mut rng, &mut batch);
+    let slots = sample.indices.to_vec();
+    assert!(sample.weights.is_some());
+    assert_eq!(
+        batch.rewards,
+        slots.iter().map(|&i| i as f32).collect::<Vec<_>>()
+    );
+    buffer.update_priorities(&[3.0, 1.0]);
+    let s = buffer.sampler();
+    let total = 3.0 + 1.0 + 1.0 + 1.0;
+    assert!(
+        (s.probability(slots[0]) - 3.0 / total).abs() < 1e-12,
+        "{slots:?}"
+    );
+    // Set the priorities of all four by hand: 0.5, 3.0, 0.25, 1.0.
+    let mut buffer = ReplayBuffer::new(4, 4, Prioritized::new(&c, 1));
+    for k in 0..4 {
+        buffer.push(&state, [0.0, 0.0], k as f64, &state);
+    }
+    let mut batch = auvtrack::agent::Batch::zeros(4);
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    // Four strata of equal priority, one slot each: the batch is slots 0 to 3 in order.
+    assert_eq!(buffer.sample(&mut rng, &mut batch).indices, [0, 1, 2, 3]);
+    buffer.update_priorities(&[0.5, 3.0, 0.25, 1.0]);
     // Two more transitions overwrite the two oldest slots, at the running max priority 3.
     for k in 4..6 {
         let slot = buffer.push(&state, [0.0, 0.0], k as f64, &state);
         assert_eq!(slot, k - 4);
-        s.on_insert(slot, buffer.len());
     }
     assert_eq!(buffer.len(), 4);
+    let storage = buffer.storage();
     assert_eq!(
-        (buffer.reward(0), buffer.reward(1), buffer.reward(2)),
+        (storage.reward(0), storage.reward(1), storage.reward(2)),
         (4.0, 5.0, 2.0)
     );
+    let s = buffer.sampler();
     let total = 3.0 + 3.0 + 0.25 + 1.0;
     let expect = [3.0 / total, 3.0 / total, 0.25 / total, 1.0 / total];
     for (i, p) in expect.iter().enumerate() {

@@ -146,7 +146,7 @@ pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
                 *i = (start + k) % cap;
             }
             td.iter_mut().for_each(|d| *d = rng.random_range(0.0..2.0));
-            sampler.update(&idx, &td);
+            sampler.update_priorities(&idx, &td);
         }
     };
     let mut replay = cfg.replay.clone();
@@ -160,8 +160,11 @@ pub fn replay_costs(cfg: &Config, reps: usize) -> (Vec<(Algorithm, f64)>, f64) {
         let td: Vec<f32> = (0..b).map(|_| rng.random_range(0.0..2.0)).collect();
         let (secs, _) = median_secs(reps, || {
             for _ in 0..CALLS {
-                sampler.sample(cap, &mut rng, &mut idx, &mut w);
-                sampler.update(&idx, &td);
+                sampler.sample(cap, &mut rng, &mut idx);
+                if sampler.weighted() {
+                    sampler.importance_weights(cap, &idx, &mut w);
+                }
+                sampler.update_priorities(&idx, &td);
             }
         });
         out.push((algo, secs / CALLS as f64 * 1e6));

@@ -1,17 +1,23 @@
 //! One FIFO transition storage and the three samplers of the paper layered on it:
-//! uniform (DDPG), prioritized (PER-DDPG) and adaptive (AERDPG).
+//! uniform (DDPG), prioritized (PER-DDPG) and adaptive (AERDPG). A sampler overrides only
+//! how slots are drawn, how they are weighted and how priorities follow the TD errors; a new
+//! one is one file implementing [`Sampler`].
 
 mod adaptive;
+mod buffer;
 mod config;
+mod priorities;
 mod prioritized;
 mod storage;
 mod sum_tree;
 mod uniform;
 
 pub use adaptive::Adaptive;
+pub use buffer::{ReplayBuffer, Sample};
 pub use config::{AlphaSchedule, ReplayConfig, ScheduleShape};
+pub use priorities::Priorities;
 pub use prioritized::Prioritized;
-pub use storage::ReplayBuffer;
+pub use storage::Storage;
 pub use sum_tree::SumTree;
 pub use uniform::Uniform;
 
@@ -91,17 +97,17 @@ pub struct SamplerState {
 pub trait Sampler {
     /// A transition was written into `slot`; the storage now holds `len`.
     fn on_insert(&mut self, slot: usize, len: usize);
-    /// Draws `indices.len()` slots out of `0..len`. Returns true if it wrote importance
-    /// weights into `weights` (false: every weight is one).
-    fn sample(
-        &mut self,
-        len: usize,
-        rng: &mut dyn Rng,
-        indices: &mut [usize],
-        weights: &mut [f32],
-    ) -> bool;
+    /// Draws `indices.len()` slots out of `0..len`.
+    fn sample(&mut self, len: usize, rng: &mut dyn Rng, indices: &mut [usize]);
+    /// Whether the learner weighs the samples (importance sampling).
+    fn weighted(&self) -> bool {
+        false
+    }
+    /// The importance weights of the slots `indices` just drawn from `0..len`, the largest
+    /// one (called only when [`weighted`](Self::weighted)).
+    fn importance_weights(&self, _len: usize, _indices: &[usize], _weights: &mut [f32]) {}
     /// The learner's new TD errors for the slots just sampled.
-    fn update(&mut self, indices: &[usize], td_errors: &[f32]);
+    fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]);
     /// Called before 0-based training episode `episode`.
     fn begin_episode(&mut self, episode: usize);
     /// The state to record for the episode that just ended.
@@ -121,7 +127,15 @@ pub enum AnySampler {
 }
 
 impl AnySampler {
-    fn inner(&mut self) -> &mut dyn Sampler {
+    fn inner(&self) -> &dyn Sampler {
+        match self {
+            AnySampler::Uniform(s) => s,
+            AnySampler::Prioritized(s) => s,
+            AnySampler::Adaptive(s) => s,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn Sampler {
         match self {
             AnySampler::Uniform(s) => s,
             AnySampler::Prioritized(s) => s,
@@ -132,29 +146,25 @@ impl AnySampler {
 
 impl Sampler for AnySampler {
     fn on_insert(&mut self, slot: usize, len: usize) {
-        self.inner().on_insert(slot, len)
+        self.inner_mut().on_insert(slot, len)
     }
-    fn sample(
-        &mut self,
-        len: usize,
-        rng: &mut dyn Rng,
-        indices: &mut [usize],
-        weights: &mut [f32],
-    ) -> bool {
-        self.inner().sample(len, rng, indices, weights)
+    fn sample(&mut self, len: usize, rng: &mut dyn Rng, indices: &mut [usize]) {
+        self.inner_mut().sample(len, rng, indices)
     }
-    fn update(&mut self, indices: &[usize], td_errors: &[f32]) {
-        self.inner().update(indices, td_errors)
+    fn weighted(&self) -> bool {
+        self.inner().weighted()
+    }
+    fn importance_weights(&self, len: usize, indices: &[usize], weights: &mut [f32]) {
+        self.inner().importance_weights(len, indices, weights)
+    }
+    fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]) {
+        self.inner_mut().update_priorities(indices, td_errors)
     }
     fn begin_episode(&mut self, episode: usize) {
-        self.inner().begin_episode(episode)
+        self.inner_mut().begin_episode(episode)
     }
     fn state(&self, len: usize) -> SamplerState {
-        match self {
-            AnySampler::Uniform(s) => s.state(len),
-            AnySampler::Prioritized(s) => s.state(len),
-            AnySampler::Adaptive(s) => s.state(len),
-        }
+        self.inner().state(len)
     }
 }
 

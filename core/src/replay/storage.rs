@@ -5,7 +5,7 @@ use crate::env::{State, ACTION_DIM, STATE_DIM};
 
 /// Transitions (s, a, r, s'), overwritten oldest-first once full.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct ReplayBuffer {
+pub struct Storage {
     capacity: usize,
     len: usize,
     next: usize,
@@ -15,7 +15,7 @@ pub struct ReplayBuffer {
     next_states: Vec<f32>,
 }
 
-impl ReplayBuffer {
+impl Storage {
     /// An empty ring of `capacity` transitions (allocated at once).
     pub fn new(capacity: usize) -> Self {
         assert!(capacity > 0, "replay capacity must be positive");
@@ -38,11 +38,6 @@ impl ReplayBuffer {
     /// True before the first push.
     pub fn is_empty(&self) -> bool {
         self.len == 0
-    }
-
-    /// The ring's size.
-    pub fn capacity(&self) -> usize {
-        self.capacity
     }
 
     /// Stores one transition (reward already scaled); returns the slot it went to.

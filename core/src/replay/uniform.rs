@@ -20,20 +20,13 @@ impl Uniform {
 impl Sampler for Uniform {
     fn on_insert(&mut self, _slot: usize, _len: usize) {}
 
-    fn sample(
-        &mut self,
-        len: usize,
-        rng: &mut dyn Rng,
-        indices: &mut [usize],
-        _weights: &mut [f32],
-    ) -> bool {
+    fn sample(&mut self, len: usize, rng: &mut dyn Rng, indices: &mut [usize]) {
         indices
             .iter_mut()
             .for_each(|i| *i = rng.random_range(0..len));
-        false
     }
 
-    fn update(&mut self, _indices: &[usize], td_errors: &[f32]) {
+    fn update_priorities(&mut self, _indices: &[usize], td_errors: &[f32]) {
         self.td.add(td_errors);
     }
 

@@ -9,7 +9,7 @@ use crate::agent::{Batch, Ddpg};
 use crate::config::Config;
 use crate::env::{EpisodeSums, Policy, RandomPolicy, Start, TrackingEnv};
 use crate::fpmode::FlushDenormals;
-use crate::replay::{AnySampler, ReplayBuffer, Sampler};
+use crate::replay::ReplayBuffer;
 use crate::rng::{stream, RunRng, Stream};
 
 /// Why training stopped early.
@@ -72,8 +72,7 @@ pub struct TrainingState {
     /// Gradient updates made.
     pub updates: usize,
     agent: Ddpg<f32>,
-    buffer: ReplayBuffer,
-    sampler: AnySampler,
+    replay: ReplayBuffer,
     explore_rng: RunRng,
     replay_rng: RunRng,
     env_rng: RunRng,
@@ -95,8 +94,11 @@ impl TrainingState {
             env_steps: 0,
             updates: 0,
             agent: Ddpg::new(cfg.agent.clone(), &mut stream(cfg.seed, Stream::Init)),
-            buffer: ReplayBuffer::new(cfg.replay.capacity),
-            sampler: cfg.algorithm.sampler(&cfg.replay, cfg.train.episodes),
+            replay: ReplayBuffer::new(
+                cfg.replay.capacity,
+                cfg.agent.batch_size,
+                cfg.algorithm.sampler(&cfg.replay, cfg.train.episodes),
+            ),
             explore_rng: stream(cfg.seed, Stream::Exploration),
             replay_rng: stream(cfg.seed, Stream::Replay),
             env_rng: stream(cfg.seed, Stream::Environment),
@@ -123,8 +125,6 @@ pub fn train(
     let s = &mut state;
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut batch = Batch::zeros(a.batch_size);
-    let mut indices = vec![0usize; a.batch_size];
-    let mut weights = vec![1.0f32; a.batch_size];
     let mut trajectory = Vec::new();
 
     // 2: for each episode
@@ -134,7 +134,7 @@ pub fn train(
             return Err(TrainError::Interrupted { episode });
         }
         let kappa = cfg.env.kappa(episode);
-        s.sampler.begin_episode(episode);
+        s.replay.begin_episode(episode);
         let record_steps = records_trajectory(episode, t.episodes, t.trajectory_every);
         trajectory.clear();
         let mut stats = UpdateStats::default();
@@ -154,30 +154,23 @@ pub fn train(
             let step = env.step(action, &mut s.env_rng);
             // 8: store (s_t, a_t, r_t, s_{t+1}); the learner sees the scaled reward
             let slot = s
-                .buffer
+                .replay
                 .push(&obs, action, a.reward_scale * step.reward, &step.state);
             if t.relabel_kappa {
                 s.slot_terms[slot] = step.terms;
             }
-            s.sampler.on_insert(slot, s.buffer.len());
             // 11-15: sample by P(j), update critic and actor, soft-update both targets
             if learning {
                 for _ in 0..t.updates_per_step {
-                    let weighted = s.sampler.sample(
-                        s.buffer.len(),
-                        &mut s.replay_rng,
-                        &mut indices,
-                        &mut weights,
-                    );
-                    s.buffer.gather(&indices, &mut batch);
+                    let sample = s.replay.sample(&mut s.replay_rng, &mut batch);
                     if t.relabel_kappa {
                         // r_j priced at this episode's kappa, as if collected now.
-                        for (r, &j) in batch.rewards.iter_mut().zip(&indices) {
+                        for (r, &j) in batch.rewards.iter_mut().zip(sample.indices) {
                             let reward = cfg.env.episode_return(&s.slot_terms[j], kappa);
                             *r = (a.reward_scale * reward) as f32;
                         }
                     }
-                    let out = s.agent.update(&batch, weighted.then_some(&weights[..]));
+                    let out = s.agent.update(&batch, sample.weights);
                     if !out.critic_loss.is_finite() {
                         let what =
                             format!("critic loss {} at update {}", out.critic_loss, s.updates);
@@ -186,7 +179,7 @@ pub fn train(
                     stats.critic_loss += out.critic_loss;
                     stats.actor_q += out.actor_q;
                     stats.count += 1;
-                    s.sampler.update(&indices, out.td_errors);
+                    s.replay.update_priorities(out.td_errors);
                     s.updates += 1;
                 }
             }
@@ -217,7 +210,7 @@ pub fn train(
             actor_q: UpdateStats::mean(stats.actor_q, stats.count),
             updates: stats.count,
             env_steps: s.env_steps,
-            sampler: s.sampler.state(s.buffer.len()),
+            sampler: s.replay.state(),
         };
         recorder.episode(&record)?;
         if record_steps {
