@@ -4,7 +4,7 @@ use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use super::packed::{adam_step, enter, NetPacks, Which};
+use super::packed::{adam_step, enter, soft_update, NetPacks, Which};
 use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
 use crate::nn::{Adam, AlignedVec, Mlp, MlpBuffers, Real};
@@ -176,9 +176,8 @@ impl<T: Real> CriticWeights<T> {
         }
     }
 
-    /// One descent step on mean w (y - Q(s, a))^2 with a soft update of the target. `td` holds
-    /// y on entry and the TD errors y - Q(s, a) on return; the result is sum w delta^2.
-    #[allow(clippy::too_many_arguments)]
+    /// One descent step on mean w (y - Q(s, a))^2. `td` holds y on entry and the TD errors
+    /// y - Q(s, a) on return; the result is sum w delta^2.
     fn regress(
         &mut self,
         critic: &Critic,
@@ -186,7 +185,6 @@ impl<T: Real> CriticWeights<T> {
         batch: &Batch<T>,
         weights: Option<&[T]>,
         td: &mut [T],
-        tau: f64,
     ) -> f64 {
         let mut loss = 0.0;
         {
@@ -209,11 +207,16 @@ impl<T: Real> CriticWeights<T> {
         }
         adam_step(
             &mut self.opt,
-            (&mut self.params, &self.grads),
-            (&mut self.target, tau),
+            &mut self.params,
+            &self.grads,
             self.packs.as_mut(),
         );
         loss
+    }
+
+    /// `target <- target + tau (params - target)`.
+    fn soft_update(&mut self, tau: f64) {
+        soft_update(&mut self.target, &self.params, tau, self.packs.as_mut());
     }
 }
 
@@ -292,33 +295,47 @@ impl<T: Real> Ddpg<T> {
         a
     }
 
-    /// One DDPG update on `batch` (of `batch_size` samples). `weights` scale each sample's
-    /// squared TD error (importance sampling); None means all ones. The TD target always
-    /// bootstraps: episodes end by a time limit, never in a terminal state.
+    /// One DDPG update on `batch` (of `batch_size` samples), the paper's Algorithm 1 lines
+    /// 12-15. `weights` scale each sample's squared TD error (importance sampling); None means
+    /// all ones. The TD target always bootstraps: episodes end by a time limit, never in a
+    /// terminal state.
     pub fn update(&mut self, batch: &Batch<T>, weights: Option<&[T]>) -> UpdateOutcome<'_, T> {
         let n = self.cfg.batch_size;
         assert_eq!(batch.len(), n, "batch size differs from agent.batch_size");
-        let inv_n = T::of_f64(1.0 / n as f64);
-        let gamma = T::of_f64(self.cfg.gamma);
         self.pack_weights_if_bf16();
-        let net = &self.actor.net;
+        // 12: y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1}))
+        self.td_target(batch);
+        // 13: update the critic by minimising mean w_i (y_i - Q(s_i, a_i))^2
+        let critic_loss = self.critic_step(batch, weights);
+        // 14: update the actor by the sampled policy gradient
+        let actor_q = self.actor_step(batch);
+        // 15: soft-update the target networks
+        self.soft_update_targets();
+        UpdateOutcome {
+            td_errors: &self.td,
+            critic_loss: critic_loss / n as f64,
+            actor_q,
+        }
+    }
 
-        // Critic: y = r + gamma Q'(s', mu'(s')), minimise mean w (y - Q(s, a))^2.
+    /// y = r + gamma Q'(s', mu'(s')) into the TD buffer (with twin critics the smaller of the
+    /// two target critics' values, see [`Self::clip_by_twin`]).
+    fn td_target(&mut self, batch: &Batch<T>) {
+        let gamma = T::of_f64(self.cfg.gamma);
         {
             let _packed = enter(&self.actor_packs, Which::Target, &self.actor_target);
-            net.forward(
+            self.actor.net.forward(
                 &self.actor_target,
                 &[&batch.next_states],
                 &mut self.actor_buf,
             );
         }
-        let next_actions = self.actor_buf.output();
         {
             let _packed = enter(&self.q.packs, Which::Target, &self.q.target);
             self.critic.forward(
                 &self.q.target,
                 &batch.next_states,
-                next_actions,
+                self.actor_buf.output(),
                 &mut self.critic_buf,
             );
         }
@@ -329,39 +346,54 @@ impl<T: Real> Ddpg<T> {
         {
             *td = r + gamma * q_next;
         }
-        if let Some(twin) = &mut self.twin {
-            // y = r + gamma min(Q'_1, Q'_2)(s', mu'(s')); the twin keeps y until its own step.
-            let _packed = enter(&twin.q.packs, Which::Target, &twin.q.target);
-            self.critic.forward(
-                &twin.q.target,
-                &batch.next_states,
-                next_actions,
-                &mut self.critic_buf,
-            );
-            for ((y, y_twin), (&r, &q_next)) in self
-                .td
-                .iter_mut()
-                .zip(twin.td.iter_mut())
-                .zip(batch.rewards.iter().zip(self.critic_buf.q()))
-            {
-                let candidate = r + gamma * q_next;
-                if candidate < *y {
-                    *y = candidate;
-                }
-                *y_twin = *y;
-            }
-        }
-        let tau = self.cfg.tau;
-        let (critic, buf) = (&self.critic, &mut self.critic_buf);
-        let critic_loss = self
-            .q
-            .regress(critic, buf, batch, weights, &mut self.td, tau);
-        if let Some(twin) = &mut self.twin {
-            twin.q
-                .regress(critic, buf, batch, weights, &mut twin.td, tau);
-        }
+        self.clip_by_twin(batch);
+    }
 
-        // Actor: ascend mean Q(s, mu(s)) through dQ/da.
+    /// Clipped double Q-learning (Fujimoto et al. 2018): y = r + gamma min(Q'_1, Q'_2)(s',
+    /// mu'(s')), the twin keeping its copy of y for its own step. Nothing without a twin.
+    fn clip_by_twin(&mut self, batch: &Batch<T>) {
+        let Some(twin) = &mut self.twin else {
+            return;
+        };
+        let gamma = T::of_f64(self.cfg.gamma);
+        let _packed = enter(&twin.q.packs, Which::Target, &twin.q.target);
+        self.critic.forward(
+            &twin.q.target,
+            &batch.next_states,
+            self.actor_buf.output(),
+            &mut self.critic_buf,
+        );
+        for ((y, y_twin), (&r, &q_next)) in self
+            .td
+            .iter_mut()
+            .zip(twin.td.iter_mut())
+            .zip(batch.rewards.iter().zip(self.critic_buf.q()))
+        {
+            let candidate = r + gamma * q_next;
+            if candidate < *y {
+                *y = candidate;
+            }
+            *y_twin = *y;
+        }
+    }
+
+    /// One descent step of every critic towards y; returns the first critic's sum w delta^2
+    /// and leaves its TD errors in the TD buffer.
+    fn critic_step(&mut self, batch: &Batch<T>, weights: Option<&[T]>) -> f64 {
+        let (critic, buf) = (&self.critic, &mut self.critic_buf);
+        let loss = self.q.regress(critic, buf, batch, weights, &mut self.td);
+        if let Some(twin) = &mut self.twin {
+            twin.q.regress(critic, buf, batch, weights, &mut twin.td);
+        }
+        loss
+    }
+
+    /// One ascent step of the actor on mean Q(s, mu(s)) through dQ/da (the first critic);
+    /// returns that mean.
+    fn actor_step(&mut self, batch: &Batch<T>) -> f64 {
+        let n = self.cfg.batch_size;
+        let inv_n = T::of_f64(1.0 / n as f64);
+        let net = &self.actor.net;
         let actor_q;
         {
             let _actor = enter(&self.actor_packs, Which::Online, &self.actor.params);
@@ -399,16 +431,26 @@ impl<T: Real> Ddpg<T> {
         }
         adam_step(
             &mut self.actor_opt,
-            (&mut self.actor.params, &self.actor_grads),
-            (&mut self.actor_target, tau),
+            &mut self.actor.params,
+            &self.actor_grads,
             self.actor_packs.as_mut(),
         );
+        actor_q
+    }
 
-        UpdateOutcome {
-            td_errors: &self.td,
-            critic_loss: critic_loss / n as f64,
-            actor_q,
+    /// theta' <- theta' + tau (theta - theta') for the actor and every critic.
+    fn soft_update_targets(&mut self) {
+        let tau = self.cfg.tau;
+        self.q.soft_update(tau);
+        if let Some(twin) = &mut self.twin {
+            twin.q.soft_update(tau);
         }
+        soft_update(
+            &mut self.actor_target,
+            &self.actor.params,
+            tau,
+            self.actor_packs.as_mut(),
+        );
     }
 
     /// Packs the large weights for the bf16 products if this thread runs them and they are not

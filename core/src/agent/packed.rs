@@ -1,7 +1,7 @@
 //! A network's packed bf16 weights and its target's, kept equal to the f32 weights by the
-//! optimiser step that writes them (see [`crate::nn::WeightPacks`]).
+//! optimiser step and the soft update that write them (see [`crate::nn::WeightPacks`]).
 
-use crate::nn::{Adam, Dense, PackScope, Precision, Real, WeightPacks};
+use crate::nn::{soft_update_segments, Adam, Dense, PackScope, Precision, Real, WeightPacks};
 
 /// The packs of one network (W^T and W) and of its target (W^T only: it only runs forward).
 #[derive(Debug, Clone)]
@@ -50,25 +50,44 @@ pub(super) fn enter<'a, T: Real>(
     })
 }
 
-/// One Adam step with the soft update of `target` (as [`Adam::step`]), re-packing `packs`
-/// from each part of the weights as soon as it is written.
+/// One Adam step on `params`, re-packing the online packs from each part of the weights as
+/// soon as it is written.
 pub(super) fn adam_step<T: Real>(
     opt: &mut Adam<T>,
-    (params, grads): (&mut [T], &[T]),
-    (target, tau): (&mut [T], f64),
+    params: &mut [T],
+    grads: &[T],
     packs: Option<&mut NetPacks>,
 ) {
     let Some(packs) = packs else {
-        return opt.step(params, grads, Some((target, tau)));
+        return opt.step(params, grads);
     };
     let segments = packs.online.segments(params.len());
-    let refresh = |part: Option<(usize, std::ops::Range<usize>)>, p: &[T], t: Option<&[T]>| {
+    let refresh = |part: Option<(usize, std::ops::Range<usize>)>, p: &[T]| {
         if let Some((block, columns)) = part {
-            let (p, t) = (T::f32_slice(p), t.and_then(T::f32_slice));
-            let (p, t) = (p.expect("packs exist for f32"), t.expect("a target"));
-            packs.online.refresh(block, columns.clone(), p);
+            let p = T::f32_slice(p).expect("packs exist for f32");
+            packs.online.refresh(block, columns, p);
+        }
+    };
+    opt.step_segments(params, grads, &segments, refresh);
+}
+
+/// The soft update of `target` towards `online`, re-packing the target packs as each part is
+/// written.
+pub(super) fn soft_update<T: Real>(
+    target: &mut [T],
+    online: &[T],
+    tau: f64,
+    packs: Option<&mut NetPacks>,
+) {
+    let Some(packs) = packs else {
+        return crate::nn::soft_update(target, online, tau);
+    };
+    let segments = packs.target.segments(target.len());
+    let refresh = |part: Option<(usize, std::ops::Range<usize>)>, t: &[T]| {
+        if let Some((block, columns)) = part {
+            let t = T::f32_slice(t).expect("packs exist for f32");
             packs.target.refresh(block, columns, t);
         }
     };
-    opt.step_segments(params, grads, Some((target, tau)), &segments, refresh);
+    soft_update_segments(target, online, tau, &segments, refresh);
 }

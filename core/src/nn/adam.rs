@@ -1,4 +1,4 @@
-//! Adam with bias correction (PyTorch's form), fused with the soft target update.
+//! Adam with bias correction (PyTorch's form).
 
 use serde::{Deserialize, Serialize};
 
@@ -54,26 +54,23 @@ impl<T: Real> Adam<T> {
         self.steps
     }
 
-    /// One Adam step on `params` from `grads`, and in the same pass the soft update
-    /// `target <- target + tau (params - target)` (skipped when `target` is None).
-    ///
+    /// One Adam step on `params` from `grads`:
     /// `p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`, as torch.optim.Adam.
-    pub fn step(&mut self, params: &mut [T], grads: &[T], target: Option<(&mut [T], f64)>) {
+    pub fn step(&mut self, params: &mut [T], grads: &[T]) {
         let all = [(0..params.len(), ())];
-        self.step_segments(params, grads, target, &all, |_, _, _| {});
+        self.step_segments(params, grads, &all, |_, _| {});
     }
 
     /// [`step`](Self::step) taking the parameters in `segments` (consecutive ranges covering
-    /// the vector, each with a tag), calling `done(tag, params, target)` after each with the
-    /// whole vectors, that segment's part new: for work on freshly written values while they
-    /// are in cache. The arithmetic of each element is the same as in `step`.
+    /// the vector, each with a tag), calling `done(tag, params)` after each with the whole
+    /// vector, that segment's part new: for work on freshly written values while they are in
+    /// cache. The arithmetic of each element is the same as in `step`.
     pub fn step_segments<S: Clone>(
         &mut self,
         params: &mut [T],
         grads: &[T],
-        mut target: Option<(&mut [T], f64)>,
         segments: &[(std::ops::Range<usize>, S)],
-        mut done: impl FnMut(S, &[T], Option<&[T]>),
+        mut done: impl FnMut(S, &[T]),
     ) {
         self.steps += 1;
         let c = self.cfg;
@@ -84,9 +81,6 @@ impl<T: Real> Adam<T> {
         let (one_b1, one_b2) = (T::of_f64(1.0 - c.beta1), T::of_f64(1.0 - c.beta2));
         let n = params.len();
         assert!(grads.len() == n && self.m.len() == n && self.v.len() == n);
-        if let Some((target, _)) = &target {
-            assert_eq!(target.len(), n);
-        }
         let mut next = 0;
         for (range, tag) in segments {
             assert_eq!(range.start, next, "segments must cover the vector in order");
@@ -95,31 +89,45 @@ impl<T: Real> Adam<T> {
             let moments = self.m[r.clone()]
                 .iter_mut()
                 .zip(self.v[r.clone()].iter_mut());
-            let (p, g) = (&mut params[r.clone()], &grads[r.clone()]);
-            let update = |p: &mut T, g: T, (m, v): (&mut T, &mut T)| {
+            for ((p, &g), (m, v)) in params[r.clone()].iter_mut().zip(&grads[r]).zip(moments) {
                 *m = b1 * *m + one_b1 * g;
                 *v = b2 * *v + one_b2 * g * g;
                 *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
-            };
-            match &mut target {
-                Some((target, tau)) => {
-                    let tau = T::of_f64(*tau);
-                    let tp = &mut target[r];
-                    for (((p, &g), mv), tp) in p.iter_mut().zip(g).zip(moments).zip(tp) {
-                        update(p, g, mv);
-                        *tp += tau * (*p - *tp);
-                    }
-                }
-                None => {
-                    for ((p, &g), mv) in p.iter_mut().zip(g).zip(moments) {
-                        update(p, g, mv);
-                    }
-                }
             }
-            done(tag.clone(), params, target.as_ref().map(|(t, _)| &t[..]));
+            done(tag.clone(), params);
         }
         assert_eq!(next, n, "segments must cover the vector");
     }
+}
+
+/// The soft (Polyak) target update `target <- target + tau (online - target)`.
+pub fn soft_update<T: Real>(target: &mut [T], online: &[T], tau: f64) {
+    let all = [(0..target.len(), ())];
+    soft_update_segments(target, online, tau, &all, |_, _| {});
+}
+
+/// [`soft_update`] in `segments` (as [`Adam::step_segments`]), calling `done(tag, target)`
+/// after each with the whole target, that segment's part new.
+pub fn soft_update_segments<T: Real, S: Clone>(
+    target: &mut [T],
+    online: &[T],
+    tau: f64,
+    segments: &[(std::ops::Range<usize>, S)],
+    mut done: impl FnMut(S, &[T]),
+) {
+    assert_eq!(target.len(), online.len());
+    let tau = T::of_f64(tau);
+    let mut next = 0;
+    for (range, tag) in segments {
+        assert_eq!(range.start, next, "segments must cover the vector in order");
+        next = range.end;
+        let r = range.clone();
+        for (t, &p) in target[r.clone()].iter_mut().zip(&online[r]) {
+            *t += tau * (p - *t);
+        }
+        done(tag.clone(), target);
+    }
+    assert_eq!(next, target.len(), "segments must cover the vector");
 }
 
 #[cfg(test)]
@@ -137,12 +145,13 @@ mod tests {
         let mut adam = Adam::<f64>::new(cfg, 1);
         let mut p = [1.0];
         let mut target = [0.0];
-        adam.step(&mut p, &[0.5], Some((&mut target, 0.01)));
+        adam.step(&mut p, &[0.5]);
+        soft_update(&mut target, &p, 0.01);
         // Step 1: m = 0.05, v = 0.00025; mhat = 0.5, sqrt(vhat) = 0.5 -> p = 1 - 0.1 * 0.5/(0.5+1e-8).
         let p1 = 1.0 - 0.1 * 0.5 / (0.5 + 1e-8);
         assert!((p[0] - p1).abs() < 1e-15);
         assert!((target[0] - 0.01 * p1).abs() < 1e-15);
-        adam.step(&mut p, &[-1.0], None);
+        adam.step(&mut p, &[-1.0]);
         // Step 2: m = 0.9*0.05 - 0.1 = -0.055, v = 0.999*0.00025 + 0.001 = 0.00124975.
         let (m, v) = (-0.055, 0.00124975);
         let mhat = m / (1.0 - 0.81);
@@ -154,17 +163,19 @@ mod tests {
 
     #[test]
     fn soft_update_moves_target_by_tau() {
-        let mut adam = Adam::<f64>::new(
-            AdamConfig {
-                lr: 0.0,
-                ..Default::default()
-            },
-            3,
-        );
-        let mut p = [1.0, -2.0, 4.0];
+        let p = [1.0, -2.0, 4.0];
         let mut t = [0.0, 0.0, 2.0];
-        adam.step(&mut p, &[0.0; 3], Some((&mut t, 0.25)));
+        soft_update(&mut t, &p, 0.25);
         assert_eq!(t, [0.25, -0.5, 2.5]);
-        assert_eq!(p, [1.0, -2.0, 4.0]);
+        // In segments: the same values, each segment reported once it is written.
+        let mut t2 = [0.0, 0.0, 2.0];
+        let mut seen = Vec::new();
+        let segments = [(0..1, 'a'), (1..3, 'b')];
+        soft_update_segments(&mut t2, &p, 0.25, &segments, |tag, t: &[f64]| {
+            seen.push((tag, t.to_vec()))
+        });
+        assert_eq!(t2, t);
+        assert_eq!(seen[0], ('a', vec![0.25, 0.0, 2.0]));
+        assert_eq!(seen[1], ('b', vec![0.25, -0.5, 2.5]));
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! Layout: a batch is a column-major `features x batch` matrix (one sample per column), a
 //! weight matrix is column-major `outputs x inputs`, and every parameter of a network lives in
-//! one contiguous vector, so that Adam and the soft target update run as one fused pass.
+//! one contiguous vector, so that Adam and the soft target update each run as one pass.
 
 mod adam;
 mod aligned;
@@ -15,7 +15,7 @@ mod real;
 mod small_gemm;
 mod weight_packs;
 
-pub use adam::{Adam, AdamConfig};
+pub use adam::{soft_update, soft_update_segments, Adam, AdamConfig};
 pub use aligned::AlignedVec;
 pub use dense::{Activation, Dense};
 pub use mlp::{Mlp, MlpBuffers};
