@@ -186,6 +186,7 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
         ("train", "relabel_kappa"),
         ("train", "checkpoint_every"),
         ("agent", "precision"),
+        ("env", "reward"),
     ] {
         before[table].as_object_mut().unwrap().remove(key);
     }
@@ -201,6 +202,9 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let mut bf16 = cfg.clone();
     bf16.agent.precision = auvtrack::nn::Precision::Bf16;
     assert_ne!(run_id(&bf16), run_id(cfg));
+    let mut reading = cfg.clone();
+    reading.env.reward.speed = auvtrack::env::TermForm::Squared;
+    assert_ne!(run_id(&reading), run_id(cfg));
     // How often a run checkpoints changes how it is kept, not what it computes.
     let mut checkpoints = cfg.clone();
     checkpoints.train.checkpoint_every = 7;

@@ -87,6 +87,11 @@ const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("agent", "twin_critics", || Value::Bool(false)),
     ("train", "relabel_kappa", || Value::Bool(false)),
     ("agent", "precision", || Value::from("f32")),
+    (
+        "env",
+        "reward",
+        || serde_json::json!({"position": "squared", "speed": "norm", "action": "squared"}),
+    ),
 ];
 
 /// The value of a key added later that reproduces what runs did before it existed.
@@ -494,6 +499,8 @@ mod tests {
                 "train",
                 "test",
                 "bf16",
+                "norm",
+                "squared",
             ]
             .into_iter()
             .filter(|o| o != s)

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::reward::RewardReading;
+
 /// Physical constants, target motion, start distribution, noise and reward weights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -52,6 +54,9 @@ pub struct EnvConfig {
     pub kappa_final: f64,
     /// Episodes over which kappa ramps linearly from 0 to kappa_final.
     pub kappa_ramp_episodes: usize,
+    /// The form of each reward term (issue 34); the default is SPEC §1's reading. Last: the
+    /// recorded config drops it at its default, and a last key leaves the others in place.
+    pub reward: RewardReading,
 }
 
 impl Default for EnvConfig {
@@ -81,6 +86,7 @@ impl Default for EnvConfig {
             rho3: 1.0,
             kappa_final: 0.5,
             kappa_ramp_episodes: 200,
+            reward: RewardReading::SPEC,
         }
     }
 }
@@ -143,13 +149,14 @@ impl EnvConfig {
     }
 }
 
-/// Per-episode sums from which the return can be recomputed at any kappa.
+/// Per-episode sums from which the return can be recomputed at any kappa, in the terms of the
+/// reward reading that produced them (SPEC: |eta|^2, |eta_{t+1} - eta_t| / dt, |a|^2).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeSums {
-    /// S_pos = sum of |eta|^2.
+    /// S_pos = sum of the position term (SPEC: |eta|^2).
     pub position: f64,
-    /// S_v = sum of |eta_{t+1} - eta_t| / dt.
+    /// S_v = sum of the speed term (SPEC: |eta_{t+1} - eta_t| / dt).
     pub speed: f64,
-    /// S_a = sum of |a|^2.
+    /// S_a = sum of the action term (SPEC: |a|^2).
     pub action: f64,
 }

@@ -30,7 +30,8 @@ pub struct Step {
     pub state: State,
     /// The unscaled reward r_t.
     pub reward: f64,
-    /// This step's reward terms (|eta|^2, speed, |a|^2), to price r_t at another kappa with
+    /// This step's reward terms in the configured reading (SPEC: |eta|^2, speed, |a|^2), to
+    /// price r_t at another kappa with
     /// [`EnvConfig::episode_return`](super::EnvConfig::episode_return).
     pub terms: EpisodeSums,
 }
@@ -53,6 +54,8 @@ pub struct TrackingEnv {
     obs: Vector2<f64>,
     state: State,
     sums: EpisodeSums,
+    /// The SPEC reading's sums, to score any reading's episode under the SPEC reward.
+    spec_sums: EpisodeSums,
 }
 
 impl TrackingEnv {
@@ -74,6 +77,7 @@ impl TrackingEnv {
             obs: Vector2::zeros(),
             state: [0.0; STATE_DIM],
             sums: EpisodeSums::default(),
+            spec_sums: EpisodeSums::default(),
         }
     }
 
@@ -104,6 +108,7 @@ impl TrackingEnv {
         self.eta = eta0;
         self.obs = eta0 + self.noise(rng);
         self.sums = EpisodeSums::default();
+        self.spec_sums = EpisodeSums::default();
         self.state = [
             self.obs.x, self.obs.y, self.obs.x, self.obs.y, 0.0, 1.0, 0.0,
         ];
@@ -166,26 +171,28 @@ impl TrackingEnv {
             norm / dt,
         ];
 
-        // 7: reward from true positions and the clipped action.
+        // 7: reward from true positions and the clipped action, in the configured reading.
         let cfg = &self.cfg;
-        let position = self.eta.norm_squared();
-        let speed = (self.eta - eta_prev).norm() / dt;
-        let energy = a.norm_squared();
-        self.sums.position += position;
-        self.sums.speed += speed;
-        self.sums.action += energy;
-        let reward = -(1.0 - self.kappa) * cfg.rho1 * position
-            - self.kappa * (cfg.rho2 * speed + cfg.rho3 * energy);
+        let spec = EpisodeSums {
+            position: self.eta.norm_squared(),
+            speed: (self.eta - eta_prev).norm() / dt,
+            action: a.norm_squared(),
+        };
+        let terms = cfg.reward.terms(&spec);
+        self.sums.position += terms.position;
+        self.sums.speed += terms.speed;
+        self.sums.action += terms.action;
+        self.spec_sums.position += spec.position;
+        self.spec_sums.speed += spec.speed;
+        self.spec_sums.action += spec.action;
+        let reward = -(1.0 - self.kappa) * cfg.rho1 * terms.position
+            - self.kappa * (cfg.rho2 * terms.speed + cfg.rho3 * terms.action);
 
         self.t += 1;
         Step {
             state: self.state,
             reward,
-            terms: EpisodeSums {
-                position,
-                speed,
-                action: energy,
-            },
+            terms,
         }
     }
 
@@ -240,8 +247,14 @@ impl TrackingEnv {
         self.kappa
     }
 
-    /// Sums of this episode so far.
+    /// Sums of this episode so far, in the configured reward reading's terms.
     pub fn sums(&self) -> EpisodeSums {
         self.sums
+    }
+
+    /// Sums of this episode so far in the SPEC reading's terms (|eta|^2, |d eta|/dt, |a|^2),
+    /// whatever `env.reward` says: an episode of any reading scored under the SPEC reward.
+    pub fn spec_sums(&self) -> EpisodeSums {
+        self.spec_sums
     }
 }
