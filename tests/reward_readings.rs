@@ -1,7 +1,9 @@
-//! The readings of the reward's terms (`env.reward.*`, issue 34) against hand-computed values.
+//! The readings of the reward's terms (`env.reward.*`, issue 34) against hand-computed values,
+//! and the hold-or-close probe against its analytic limits.
 
 use auvtrack::config::Config;
-use auvtrack::env::{EnvConfig, RewardReading, Start, TermForm, TrackingEnv};
+use auvtrack::env::{EnvConfig, Pd, RewardReading, Start, TermForm, TrackingEnv};
+use auvtrack::probe::{probe, ProbeSetup};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -91,4 +93,60 @@ fn the_readings_are_config_keys_whose_default_leaves_the_recorded_config_as_it_w
         e.message.contains("norm") && e.message.contains("squared"),
         "{e}"
     );
+}
+
+fn setup(gamma: f64) -> ProbeSetup {
+    ProbeSetup {
+        env: EnvConfig::default(),
+        steps: 170,
+        gamma,
+        kappa: 0.5,
+        pd: Pd::default(),
+    }
+}
+
+#[test]
+fn holding_scores_its_position_cost_alone() {
+    // At rest and unforced the AUV stays put: every step costs (1-kappa) rho1 f(d).
+    let discounted: f64 = (0..170).map(|t| 0.99f64.powi(t)).sum();
+    for (reading, f) in [
+        (RewardReading::SPEC, 0.02f64 * 0.02),
+        (
+            RewardReading {
+                position: TermForm::Norm,
+                ..RewardReading::SPEC
+            },
+            0.02,
+        ),
+    ] {
+        let row = probe(&setup(0.99), reading, 0.02);
+        assert!((row.hold.value + f * discounted).abs() < 1e-12, "{row:?}");
+        assert!((row.hold.final_offset - 0.02).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn under_the_spec_reward_holding_beats_closing_below_the_analytic_threshold() {
+    // Closing by x costs at least kappa rho2 x / dt = 5 x (the speed term charges distance)
+    // and saves at most 2 (1-kappa) rho1 d x per remaining step: with 170 undiscounted steps
+    // holding wins below d* = 5 / 340 = 1.47 cm; at gamma = 0.99 (81.9 effective steps)
+    // below 3.05 cm.
+    for (gamma, hold_up_to, closes_from) in [(1.0, 0.014, 0.02), (0.99, 0.03, 0.04)] {
+        let s = setup(gamma);
+        let row = probe(&s, RewardReading::SPEC, hold_up_to);
+        assert!(!row.closing_pays(), "gamma {gamma}: {row:?}");
+        let row = probe(&s, RewardReading::SPEC, closes_from);
+        assert!(row.closing_pays(), "gamma {gamma}: {row:?}");
+        // It closes only part of the way: the optimum still keeps centimetres.
+        assert!(row.best_close().final_offset > 0.01, "{row:?}");
+    }
+    // Charging the distance itself instead of its square makes closing pay from 1 cm, to
+    // within a millimetre.
+    let norm = RewardReading {
+        position: TermForm::Norm,
+        ..RewardReading::SPEC
+    };
+    let row = probe(&setup(0.99), norm, 0.01);
+    assert!(row.closing_pays(), "{row:?}");
+    assert!(row.best_close().final_offset < 1e-3, "{row:?}");
 }

@@ -12,6 +12,7 @@ pub mod env;
 pub mod fpmode;
 pub mod metrics;
 pub mod nn;
+pub mod probe;
 pub mod replay;
 pub mod rng;
 pub mod train;

@@ -6,6 +6,7 @@ mod experiment;
 mod inspect;
 mod policy;
 mod report;
+mod reward_probe;
 mod submit;
 mod train;
 mod verify;
@@ -46,6 +47,8 @@ enum Command {
     Submit(submit::SubmitArgs),
     /// Re-run sealed runs from their config.json and byte-compare every record file.
     Verify(verify::VerifyArgs),
+    /// Under each reading of the reward's terms: does closing a small offset pay against holding it?
+    RewardProbe(reward_probe::RewardProbeArgs),
 }
 
 /// A usage error: a bad flag value or config key (exit code 2).
@@ -93,5 +96,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Policy(args) => policy::run(args),
         Command::Submit(args) => submit::run(args),
         Command::Verify(args) => verify::run(args),
+        Command::RewardProbe(args) => reward_probe::run(args),
     }
 }
