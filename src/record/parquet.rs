@@ -73,10 +73,12 @@ pub fn write_episodes(path: &Path, episodes: &[EpisodeRecord]) -> anyhow::Result
     write(path, df)
 }
 
-/// Writes evaluation episodes: one row per (p, episode) with the Tables 3/4 metrics.
+/// Writes evaluation episodes: one row per (p, episode) with the Tables 3/4 metrics, and a last
+/// column `return_spec` (the return under the SPEC reward) only where the episodes ran another
+/// reward reading, so that a SPEC-reading run's file is what it always was.
 pub fn write_eval(path: &Path, episodes: &[EvalEpisode]) -> anyhow::Result<()> {
     let f = |g: fn(&EvalEpisode) -> f64| episodes.iter().map(g).collect::<Vec<f64>>();
-    let df = DataFrame::new_infer_height(vec![
+    let mut columns = vec![
         column("p", f(|e| e.p)),
         column(
             "episode",
@@ -96,6 +98,10 @@ pub fn write_eval(path: &Path, episodes: &[EvalEpisode]) -> anyhow::Result<()> {
         column("mean_abs_z", f(|e| e.mean_abs_z)),
         column("msd_y", f(|e| e.msd_y)),
         column("msd_z", f(|e| e.msd_z)),
-    ])?;
-    write(path, df)
+    ];
+    if episodes.iter().any(|e| e.return_spec.is_some()) {
+        let spec = episodes.iter().map(|e| e.return_spec).collect::<Vec<_>>();
+        columns.push(column("return_spec", spec));
+    }
+    write(path, DataFrame::new_infer_height(columns)?)
 }

@@ -41,6 +41,12 @@ pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> 
         f("overshoot_y")?,
         f("overshoot_z")?,
     );
+    // Only runs of a reward reading other than the SPEC's have the SPEC-reward return.
+    let spec: Option<Vec<f64>> = if df.schema().contains("return_spec") {
+        Some(f("return_spec")?)
+    } else {
+        None
+    };
     let (ssy, ssz, may, maz, msy, msz) = (
         f("steady_state_error_y")?,
         f("steady_state_error_z")?,
@@ -54,6 +60,7 @@ pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> 
             p,
             episode: i,
             return_: ret[i],
+            return_spec: spec.as_ref().map(|v| v[i]),
             settling_time_y: sty[i],
             settling_time_z: stz[i],
             overshoot_y: osy[i],
@@ -123,10 +130,17 @@ fn evaluated(runs: &[RunInfo], train_p: f64, eval_p: f64) -> anyhow::Result<Vec<
     Ok(out)
 }
 
-/// The seed whose evaluation return is the median (the lower one for an even count).
+/// An evaluation's mean return under the SPEC reward: the return itself, unless the actor ran
+/// another reward reading, whose returns are in that reading's units.
+fn spec_return(r: &ControllerReport) -> f64 {
+    r.return_spec_mean.unwrap_or(r.return_mean)
+}
+
+/// The seed whose evaluation return under the SPEC reward is the median (the lower one for an
+/// even count).
 fn median_seed(seeds: &[Evaluated]) -> &Evaluated {
     let mut order: Vec<&Evaluated> = seeds.iter().collect();
-    order.sort_by(|a, b| a.report.return_mean.total_cmp(&b.report.return_mean));
+    order.sort_by(|a, b| spec_return(&a.report).total_cmp(&spec_return(&b.report)));
     order[(order.len() - 1) / 2]
 }
 
@@ -257,7 +271,7 @@ pub fn report(
     if !static_groups.is_empty() {
         let pd = pd_group(&base, 0.0, &static_groups)?;
         static_groups.push(pd);
-        let metrics: [(Metric, usize); 6] = [
+        let mut metrics: Vec<(Metric, usize)> = vec![
             (|r| r.settling_time_y, 3),
             (|r| r.steady_state_error_y, 4),
             (|r| r.overshoot_y, 4),
@@ -265,7 +279,7 @@ pub fn report(
             (|r| r.steady_state_error_z, 4),
             (|r| r.overshoot_z, 4),
         ];
-        let names = [
+        let mut names = vec![
             "sway settling time (s)",
             "sway steady-state error (m)",
             "sway overshoot (m)",
@@ -273,6 +287,24 @@ pub fn report(
             "heave steady-state error (m)",
             "heave overshoot (m)",
         ];
+        let mut csv_names = vec![
+            "settling_time_y",
+            "steady_state_error_y",
+            "overshoot_y",
+            "settling_time_z",
+            "steady_state_error_z",
+            "overshoot_z",
+        ];
+        // Actors trained under other reward readings are scored under the SPEC reward too
+        // (issue 34); a table of SPEC-reading runs alone keeps its columns.
+        let readings = static_groups
+            .iter()
+            .any(|g| g.seeds.iter().any(|e| e.report.return_spec_mean.is_some()));
+        if readings {
+            metrics.push((|r| Some(spec_return(r)), 3));
+            names.push("return under the SPEC reward");
+            csv_names.push("return_spec");
+        }
         let mut t = Table {
             headers: std::iter::once("controller")
                 .chain(names)
@@ -281,33 +313,29 @@ pub fn report(
             ..Table::default()
         };
         t.csv_headers = vec!["controller".into()];
-        for n in [
-            "settling_time_y",
-            "steady_state_error_y",
-            "overshoot_y",
-            "settling_time_z",
-            "steady_state_error_z",
-            "overshoot_z",
-        ] {
+        for n in csv_names {
             t.csv_headers
                 .extend([n.to_string(), format!("{n}_ci_low"), format!("{n}_ci_high")]);
         }
         rows(&mut t, &static_groups, &metrics, cfg, &mut rng, &[]);
         for algo in paper_algorithms(&static_groups) {
             let v = paper::table3(algo);
-            t.pretty.push(
-                std::iter::once(format!("{} (paper)", algo.label()))
-                    .chain(v.iter().map(|x| format!("{x:.4}")))
-                    .collect(),
-            );
-            t.raw.push(
-                std::iter::once(format!("{} (paper)", algo.label()))
-                    .chain(
-                        v.iter()
-                            .flat_map(|x| [x.to_string(), String::new(), String::new()]),
-                    )
-                    .collect(),
-            );
+            let mut pretty: Vec<String> = std::iter::once(format!("{} (paper)", algo.label()))
+                .chain(v.iter().map(|x| format!("{x:.4}")))
+                .collect();
+            let mut raw: Vec<String> = std::iter::once(format!("{} (paper)", algo.label()))
+                .chain(
+                    v.iter()
+                        .flat_map(|x| [x.to_string(), String::new(), String::new()]),
+                )
+                .collect();
+            if readings {
+                // The paper states no return of its controller tests.
+                pretty.push(String::new());
+                raw.extend([String::new(), String::new(), String::new()]);
+            }
+            t.pretty.push(pretty);
+            t.raw.push(raw);
         }
         let intro = format!(
             "# Table 3: static target (p = 0)\n\nActors trained at p = 0, deterministic policy from the evaluation start (1 m at 45 degrees, upper left), \

@@ -35,6 +35,10 @@ pub struct EvalEpisode {
     /// Return at kappa_final.
     #[serde(rename = "return")]
     pub return_: f64,
+    /// Return at kappa_final under the SPEC reward, for an environment of another reward
+    /// reading (None under the SPEC reading, where it is `return_`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub return_spec: Option<f64>,
     /// Settling time of y (s; NaN if it never settles).
     pub settling_time_y: f64,
     /// Settling time of z (s).
@@ -79,6 +83,9 @@ pub struct ControllerReport {
     pub return_min: f64,
     /// Best return.
     pub return_max: f64,
+    /// Mean return under the SPEC reward, where the episodes ran another reward reading.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub return_spec_mean: Option<f64>,
     /// Mean settling time of y over the episodes that settled (s).
     pub settling_time_y: Option<f64>,
     /// Mean settling time of z over the episodes that settled (s).
@@ -154,6 +161,12 @@ impl ControllerReport {
             return_std: returns.std,
             return_min: returns.min,
             return_max: returns.max,
+            return_spec_mean: episodes
+                .iter()
+                .map(|e| e.return_spec)
+                .collect::<Option<Vec<f64>>>()
+                .filter(|v| !v.is_empty())
+                .map(|v| mean(v.iter().copied())),
             settling_time_y: avg(&st_y),
             settling_time_z: avg(&st_z),
             settled_fraction_y: share(&st_y, episodes.len()),
@@ -225,6 +238,8 @@ pub fn evaluate(
             p: opts.p,
             episode,
             return_: cfg.episode_return(&sums, cfg.kappa_final),
+            return_spec: (!cfg.reward.is_spec())
+                .then(|| cfg.episode_return(&env.spec_sums(), cfg.kappa_final)),
             settling_time_y: settling_time(&y, dt, band),
             settling_time_z: settling_time(&z, dt, band),
             overshoot_y: overshoot(&y),
