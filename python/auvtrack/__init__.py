@@ -46,8 +46,10 @@ class TrackingEnv(gym.Env):
 
     Observation: 7 values, [obs_{t-1}, obs_t, sin theta, cos theta, v] (noisy relative
     position, the target's heading and speed). Action: normalised forces in [-1, 1]^2.
-    Reward: the SPEC reward at `kappa` (default 0.5, the stationary weight). Episodes end by a
-    time limit only: `terminated` is always False, `truncated` True at step 200.
+    Reward: the SPEC reward at `kappa` (default 0.5, the stationary weight; the overrides
+    `env.reward.position`, `.speed`, `.action` = "norm" | "squared" give the other readings of
+    its terms). Episodes end by a time limit only: `terminated` is always False, `truncated`
+    True at step 200.
 
     `p`: the target's manoeuvre probability. `seed`: the first reset's seed (None: fresh
     entropy). Keyword overrides are config keys as `--set` takes them

@@ -98,3 +98,18 @@ def test_stable_baselines3s_checker_passes():
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     sb3_check_env(auvtrack.TrackingEnv(p=0.25, seed=5), warn=True)
+
+
+def test_the_reward_readings_are_overrides_priced_as_computed_by_hand():
+    # One step from rest at eta_0 = (0.6, 0.8) with a = (0.3, 0.4) along it: the AUV moves
+    # 100 a dt^2 / 66.01 = (30, 40) / 6601 m, so |eta_1| = 6551/6601 m and |d eta|/dt = 500/6601.
+    settings = {"env.sigma_obs": 0.0, "env.eval_start": [0.6, 0.8], "env.reward.position": "norm"}
+    env = auvtrack.TrackingEnv(**settings)
+    assert env.config["env"]["reward"] == {"position": "norm", "speed": "norm", "action": "squared"}
+    env.reset(seed=0, options={"start": "test", "kappa": 0.5})
+    _, reward, _, _, info = env.step(np.array([0.3, 0.4]))
+    distance, speed = 6551 / 6601, 500 / 6601
+    assert info["position_term"] == pytest.approx(distance, abs=1e-12)
+    assert reward == pytest.approx(-0.5 * 2 * distance - 0.5 * (speed + 0.25), abs=1e-12)
+    with pytest.raises(ValueError, match="env.reward.speed.*squared"):
+        auvtrack.TrackingEnv(**{"env.reward.speed": "abs"})
