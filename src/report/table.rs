@@ -15,6 +15,26 @@ pub struct Table {
     pub notes: String,
 }
 
+/// `text` as LaTeX source that typesets it literally: each of `& % $ # _ { } ~ ^ \` (and `|`,
+/// which the OT1 font has no glyph for outside math) becomes its escape; all else passes through.
+pub fn latex_escape(text: &str) -> String {
+    let mut s = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' | '%' | '$' | '#' | '_' | '{' | '}' => {
+                s.push('\\');
+                s.push(c);
+            }
+            '~' => s.push_str("\\textasciitilde{}"),
+            '^' => s.push_str("\\^{}"),
+            '\\' => s.push_str("\\textbackslash{}"),
+            '|' => s.push_str("$|$"),
+            _ => s.push(c),
+        }
+    }
+    s
+}
+
 /// A number for a CSV cell (empty for NaN or none).
 pub fn raw(v: Option<f64>) -> String {
     match v {
@@ -85,13 +105,7 @@ impl Table {
 
     /// A LaTeX tabular (booktabs).
     pub fn latex(&self, caption: &str) -> String {
-        let esc = |c: &str| {
-            c.replace('%', "\\%")
-                .replace('_', "\\_")
-                .replace('&', "\\&")
-                .replace('|', "$|$")
-                .replace('^', "\\^{}")
-        };
+        let esc = latex_escape;
         let mut s = format!(
             "% {caption}\n\\begin{{tabular}}{{{}}}\n\\toprule\n",
             "l".repeat(self.headers.len())
@@ -111,5 +125,28 @@ impl Table {
             );
         }
         s + "\\bottomrule\n\\end{tabular}\n"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latex_escapes_every_special_character_once() {
+        let name = r"a&b%c$d#e_f{g}h~i^j\k|l";
+        let want = r"a\&b\%c\$d\#e\_f\{g\}h\textasciitilde{}i\^{}j\textbackslash{}k$|$l";
+        assert_eq!(latex_escape(name), want);
+        let t = Table {
+            headers: vec!["variant".into(), "x".into()],
+            pretty: vec![vec![name.into(), "-0.5 [-1, 0]".into()]],
+            ..Default::default()
+        };
+        let tex = t.latex("cap");
+        assert!(
+            tex.contains(&format!("{want} & -0.5 [-1, 0] \\\\\n")),
+            "{tex}"
+        );
+        assert!(tex.starts_with("% cap\n\\begin{tabular}{ll}\n"), "{tex}");
     }
 }
