@@ -5,7 +5,7 @@
 //! `auvtrack-core` (no I/O, no clock, no thread, no polars), re-exported here; this crate adds
 //! the experiments, the records, the report and the command line.
 
-pub use auvtrack_core::{agent, config, env, fpmode, metrics, nn, replay, rng, train};
+pub use auvtrack_core::{agent, config, env, fpmode, memory, metrics, nn, replay, rng, train};
 
 pub mod cli;
 pub mod experiment;

@@ -174,6 +174,30 @@ pub fn parse_value(text: &str) -> Value {
     }
 }
 
+/// [`parse_value`] for the setting `key`, refusing what JSON cannot hold (`inf`, `nan`, also
+/// inside a list) instead of passing it on as nothing.
+pub fn parse_setting(key: &str, text: &str) -> Result<Value, ConfigError> {
+    #[derive(Deserialize)]
+    struct Holder {
+        v: toml::Value,
+    }
+    fn finite(v: &toml::Value) -> bool {
+        match v {
+            toml::Value::Float(x) => x.is_finite(),
+            toml::Value::Array(items) => items.iter().all(finite),
+            toml::Value::Table(t) => t.values().all(finite),
+            _ => true,
+        }
+    }
+    match toml::from_str::<Holder>(&format!("v = {text}")) {
+        Ok(h) if !finite(&h.v) => Err(ConfigError::new(
+            key,
+            format!("got {text}; allowed: finite numbers only (no inf or nan)"),
+        )),
+        _ => Ok(parse_value(text)),
+    }
+}
+
 impl Config {
     /// The PD controller of the evaluations, differentiating at this environment's step.
     pub fn pd(&self) -> Pd {
@@ -289,7 +313,8 @@ impl Config {
                         "an override is KEY=VALUE, for example env.sigma_obs=0",
                     )
                 })?;
-                Ok((key.trim().to_string(), parse_value(value.trim())))
+                let key = key.trim();
+                Ok((key.to_string(), parse_setting(key, value.trim())?))
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
         self.set_all(&settings)

@@ -10,6 +10,7 @@ pub mod agent;
 pub mod config;
 pub mod env;
 pub mod fpmode;
+pub mod memory;
 pub mod metrics;
 pub mod nn;
 pub mod replay;

@@ -41,7 +41,7 @@ pub struct BenchArgs {
     #[arg(value_enum)]
     target: Target,
     /// Repetitions (the median is reported).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
     reps: usize,
     /// Override a config key, e.g. --set agent.batch_size=128 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -448,7 +448,9 @@ pub fn small_rates(reps: usize) -> Vec<SmallRate> {
 
 /// Runs `auvtrack bench`.
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    super::at_least_one("--reps", args.reps, "timed repetitions")?;
     let cfg = config_with(&args.overrides)?;
+    super::fits_in_memory(&cfg, 1)?;
     let reps = args.reps.max(5);
     match args.target {
         Target::Env => {

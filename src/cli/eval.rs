@@ -21,13 +21,13 @@ pub struct EvalArgs {
     #[arg(long, default_value = "pd")]
     controller: String,
     /// Target-motion probability.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     p: f64,
     /// Evaluation episodes.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true)]
     episodes: usize,
     /// Seed of the evaluation streams.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Episode start: the fixed test start or random training starts.
     #[arg(long, value_enum, default_value = "test")]
@@ -71,6 +71,7 @@ fn controller(name: &str, cfg: &crate::config::Config) -> Result<Box<dyn Policy>
 
 /// Runs `auvtrack eval`.
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
+    super::at_least_one("--episodes", args.episodes, "evaluation episodes")?;
     let mut overrides = vec![format!("env.p={}", args.p)];
     overrides.extend(args.overrides.iter().cloned());
     // A trained run is evaluated in the environment it was trained in (its own constants).

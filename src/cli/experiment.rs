@@ -44,7 +44,7 @@ pub struct PlanArgs {
     #[command(flatten)]
     sel: Selection,
     /// Workers assumed for the time estimate.
-    #[arg(long, default_value_t = default_jobs())]
+    #[arg(long, default_value_t = default_jobs(), allow_negative_numbers = true)]
     jobs: usize,
 }
 
@@ -54,10 +54,10 @@ pub struct RunArgs {
     #[command(flatten)]
     sel: Selection,
     /// Worker threads, one run each (default: one per core).
-    #[arg(long, default_value_t = default_jobs())]
+    #[arg(long, default_value_t = default_jobs(), allow_negative_numbers = true)]
     jobs: usize,
     /// Seconds between progress lines when stderr is not a terminal.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, allow_negative_numbers = true)]
     progress_interval: u64,
     /// Stop by then: a duration from now (2h30m, 90m, 45s) or a local time (17:30,
     /// 2026-12-15T17:30). No run starts that cannot reach its next checkpoint by then; runs in
@@ -267,6 +267,52 @@ impl Filters {
     pub(crate) fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
+
+    /// Why no run of `runs` (config and variant, the runs of `source`) passes: the first
+    /// filter that admits none of them, with the values its key takes there, or else that the
+    /// filters together admit none.
+    pub(crate) fn why_none(
+        &self,
+        runs: &[(crate::config::Config, Option<String>)],
+        source: &str,
+    ) -> String {
+        for (key, alternatives) in &self.0 {
+            let one = Filters(vec![(key.clone(), alternatives.clone())]);
+            if runs.iter().any(|(c, v)| one.admit(c, v.as_deref())) {
+                continue;
+            }
+            let mut values: Vec<String> = runs
+                .iter()
+                .filter_map(|(c, v)| {
+                    if key == "variant" {
+                        v.clone()
+                    } else {
+                        value_at(&c.to_value(), key).map(|v| v.to_string())
+                    }
+                })
+                .collect();
+            values.sort();
+            values.dedup();
+            let wanted: Vec<String> = alternatives
+                .iter()
+                .map(|v| v.as_str().map_or(v.to_string(), str::to_string))
+                .collect();
+            let have = if values.is_empty() {
+                "none (the runs have no variant)".to_string()
+            } else {
+                values.join(", ")
+            };
+            return format!(
+                "--only {key}={}: selects none of the {} runs of {source}; allowed values of {key} there: {have}",
+                wanted.join("|"),
+                runs.len()
+            );
+        }
+        format!(
+            "--only: no run of {source} passes every filter together ({} runs, each filter alone selects some)",
+            runs.len()
+        )
+    }
 }
 
 /// The spec, its selected runs, and the experiment directory.
@@ -274,7 +320,14 @@ pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, 
     let spec = Spec::load(&sel.spec).map_err(|e| UsageError(e.to_string()))?;
     let mut runs = expand(&spec).map_err(|e| UsageError(e.to_string()))?;
     let filters = Filters::parse(&sel.only)?;
+    let all: Vec<_> = runs
+        .iter()
+        .map(|r| (r.config.clone(), r.variant.clone()))
+        .collect();
     runs.retain(|r| filters.admit(&r.config, r.variant.as_deref()));
+    if runs.is_empty() && !filters.is_empty() {
+        return Err(UsageError(filters.why_none(&all, &spec.file.display().to_string())).into());
+    }
     if let Some(s) = &sel.shard {
         let (i, n) = parse_shard(s)?;
         runs = shard(runs, i, n);
@@ -315,6 +368,7 @@ fn fmt_duration(secs: f64) -> String {
 
 /// Runs `auvtrack plan`.
 pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
+    super::at_least_one("--jobs", args.jobs, "workers assumed for the estimate")?;
     let (spec, runs, dir) = select(&args.sel)?;
     println!(
         "experiment {} ({}): {} runs -> {}",
@@ -402,7 +456,20 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<ExitCode> {
 
 /// Runs `auvtrack run`.
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    super::at_least_one("--jobs", args.jobs, "worker threads, one run each")?;
+    super::at_least_one(
+        "--progress-interval",
+        args.progress_interval as usize,
+        "seconds",
+    )?;
     let (spec, runs, dir) = select(&args.sel)?;
+    // The largest runs, as many at once as there are workers.
+    if let Some(big) = runs
+        .iter()
+        .max_by_key(|r| crate::memory::run_bytes(&r.config))
+    {
+        super::fits_in_memory(&big.config, args.jobs.min(runs.len()))?;
+    }
     let stop = stop_flag();
     let deadline = args.deadline.map(|Deadline(at)| {
         let left = at

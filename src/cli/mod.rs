@@ -71,6 +71,71 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
     }
 }
 
+/// `Ok` if a count flag is at least 1, else a usage error naming it (`--jobs 0`).
+pub(crate) fn at_least_one(flag: &str, value: usize, what: &str) -> Result<(), UsageError> {
+    if value == 0 {
+        return Err(UsageError(format!("{flag} 0: must be at least 1 ({what})")));
+    }
+    Ok(())
+}
+
+/// This machine's memory in bytes (`MemTotal` of /proc/meminfo); None where unknown.
+fn machine_memory() -> Option<u128> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// `Ok` if `at_once` runs of `cfg` fit in this machine's memory (the estimate of
+/// [`crate::memory::parts`]), else a usage error naming the setting that takes the most and
+/// what fits: checked before anything is allocated, so a setting that cannot fit fails at once
+/// instead of aborting in the allocator.
+pub(crate) fn fits_in_memory(cfg: &Config, at_once: usize) -> Result<(), UsageError> {
+    let Some(have) = machine_memory() else {
+        return Ok(());
+    };
+    let parts = crate::memory::parts(cfg);
+    let need = crate::memory::run_bytes(cfg).saturating_mul(at_once.max(1) as u128);
+    if need <= have {
+        return Ok(());
+    }
+    let top = parts.iter().max_by_key(|p| p.bytes).expect("four parts");
+    let runs = if at_once > 1 {
+        format!("{at_once} runs at once (--jobs) need")
+    } else {
+        "a run needs".to_string()
+    };
+    let mut allowed = "smaller settings, whose runs fit in memory".to_string();
+    if top.key == "replay.capacity" {
+        // The largest capacity that fits, by bisection (the estimate grows with it).
+        let fits = |c: usize| {
+            let mut probe = cfg.clone();
+            probe.replay.capacity = c;
+            crate::memory::run_bytes(&probe).saturating_mul(at_once.max(1) as u128) <= have
+        };
+        let (mut lo, mut hi) = (0usize, cfg.replay.capacity);
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if fits(mid) {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        if lo > 0 {
+            allowed = format!("at most {lo} transitions here");
+        }
+    }
+    Err(UsageError(format!(
+        "{}: {runs} about {} ({} of it for this setting), more than this machine's {} of memory; allowed: {allowed}",
+        top.key,
+        crate::memory::human(need),
+        crate::memory::human(top.bytes.saturating_mul(at_once.max(1) as u128)),
+        crate::memory::human(have)
+    )))
+}
+
 /// The default config with `--set` overrides applied.
 pub(crate) fn config_with(overrides: &[String]) -> Result<Config, UsageError> {
     let mut cfg = Config::default();

@@ -16,10 +16,10 @@ pub struct PolicyArgs {
     /// A finished run directory (results/<experiment>/<run-id>).
     run: PathBuf,
     /// The grid spans offsets -EXTENT..EXTENT metres on both axes.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     extent: f64,
     /// Grid points per axis (odd, so that 0 is on the grid).
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, default_value_t = 9, allow_negative_numbers = true)]
     points: usize,
     /// Print one JSON object (summary and every point) instead of tables.
     #[arg(long)]

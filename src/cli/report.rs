@@ -7,7 +7,7 @@ use clap::Args;
 
 use super::experiment::Filters;
 use super::UsageError;
-use crate::config::{parse_value, set_in};
+use crate::config::{parse_setting, set_in};
 use crate::report::runs::RunInfo;
 use crate::report::{report, ReportConfig};
 
@@ -37,7 +37,8 @@ pub(crate) fn report_config(overrides: &[String]) -> Result<ReportConfig, UsageE
         let (key, value) = item
             .split_once('=')
             .ok_or_else(|| UsageError(format!("--set {item}: expected KEY=VALUE")))?;
-        set_in(&mut tree, key.trim(), parse_value(value.trim()))
+        let value = parse_setting(key.trim(), value.trim())?;
+        set_in(&mut tree, key.trim(), value)
             .map_err(|e| UsageError(format!("invalid setting {e}")))?;
     }
     let cfg: ReportConfig = serde_json::from_value(tree["report"].clone())
@@ -57,6 +58,16 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
         .into());
     }
     let filters = Filters::parse(&args.only)?;
+    if !filters.is_empty() {
+        let all: Vec<_> = crate::report::runs::discover(&args.dir)?
+            .into_iter()
+            .filter_map(|r| r.config.map(|c| (c, r.variant)))
+            .collect();
+        if !all.iter().any(|(c, v)| filters.admit(c, v.as_deref())) {
+            let source = args.dir.display().to_string();
+            return Err(UsageError(filters.why_none(&all, &source)).into());
+        }
+    }
     let out = if filters.is_empty() {
         args.dir.clone()
     } else {

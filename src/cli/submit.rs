@@ -21,10 +21,10 @@ pub struct SubmitArgs {
     #[arg(long, default_value = "results")]
     results: PathBuf,
     /// Array tasks (shards); default: one per run.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     tasks: Option<usize>,
     /// At most K tasks at once (`--array=...%K`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     array_parallelism: Option<usize>,
     /// Slurm partition.
     #[arg(long)]
@@ -33,7 +33,7 @@ pub struct SubmitArgs {
     #[arg(long)]
     time: Option<String>,
     /// CPUs per task (worker threads of its `auvtrack run`).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     cpus_per_task: usize,
     /// Memory per task, e.g. 2G.
     #[arg(long)]
@@ -133,10 +133,18 @@ fn sbatch(args: &[&str]) -> anyhow::Result<String> {
 pub fn run(args: SubmitArgs) -> anyhow::Result<ExitCode> {
     let spec = Spec::load(&args.spec).map_err(|e| UsageError(e.to_string()))?;
     let runs = expand(&spec).map_err(|e| UsageError(e.to_string()))?;
-    let tasks = args.tasks.unwrap_or(runs.len()).clamp(1, runs.len().max(1));
-    if args.cpus_per_task == 0 {
-        return Err(UsageError("--cpus-per-task must be at least 1".into()).into());
+    super::at_least_one(
+        "--cpus-per-task",
+        args.cpus_per_task,
+        "worker threads a task",
+    )?;
+    if let Some(n) = args.tasks {
+        super::at_least_one("--tasks", n, "array tasks")?;
     }
+    if let Some(n) = args.array_parallelism {
+        super::at_least_one("--array-parallelism", n, "tasks at once")?;
+    }
+    let tasks = args.tasks.unwrap_or(runs.len()).clamp(1, runs.len().max(1));
     let (array, report) = scripts(&args, &spec, tasks)?;
     if args.dry_run {
         println!("# array.sbatch ({} runs in {tasks} tasks)\n{array}\n# report.sbatch (once every task has ended, whatever its state: --dependency=afterany:<array job>)\n{report}", runs.len());

@@ -21,13 +21,13 @@ pub struct TrainArgs {
     #[arg(long, value_parser = parse_algorithm, default_value = "ddpg")]
     algo: Algorithm,
     /// Target-motion probability.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     p: f64,
     /// Training episodes.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
     episodes: usize,
     /// Run seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Override a config key, e.g. --set agent.batch_size=128 (repeatable). Learning starts
     /// when the replay buffer is full (SPEC §2: replay.capacity steps, which it follows) unless
@@ -81,6 +81,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     ];
     overrides.extend(args.overrides.iter().cloned());
     let cfg = config_with(&overrides)?;
+    super::fits_in_memory(&cfg, 1)?;
     println!(
         "# {} p={} seed={} episodes={}",
         cfg.algorithm, cfg.env.p, cfg.seed, cfg.train.episodes

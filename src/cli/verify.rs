@@ -24,7 +24,7 @@ pub struct VerifyArgs {
     #[arg(long)]
     keep: bool,
     /// Runs re-run at once.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     jobs: usize,
 }
 
@@ -125,6 +125,7 @@ fn check(dir: &Path, done: DoneMarker, keep: bool) -> anyhow::Result<RunCheck> {
 
 /// Runs `auvtrack verify`.
 pub fn run(args: VerifyArgs) -> anyhow::Result<ExitCode> {
+    super::at_least_one("--jobs", args.jobs, "runs re-run at once")?;
     let markers: Vec<DoneMarker> = args
         .runs
         .iter()

@@ -20,8 +20,11 @@ pub const FAILED: &str = "FAILED";
 pub enum RunState {
     /// DONE is present and every file it lists has the hash it records.
     Done,
-    /// Started but not finished (or DONE does not match its files): to be redone.
+    /// Started but not finished: to be redone.
     Partial,
+    /// DONE is present but a file it lists is missing or differs (the reason names it): the
+    /// record is not the one that was sealed, so the run is redone.
+    Damaged(String),
     /// Failed, with the reason.
     Failed(String),
     /// Never started.
@@ -34,6 +37,7 @@ impl RunState {
         match self {
             RunState::Done => "done",
             RunState::Partial => "partial",
+            RunState::Damaged(_) => "damaged",
             RunState::Failed(_) => "failed",
             RunState::Pending => "pending",
         }
@@ -106,10 +110,9 @@ impl RunDir {
             return RunState::Pending;
         }
         if self.file(DONE).exists() {
-            return if self.verify() {
-                RunState::Done
-            } else {
-                RunState::Partial
+            return match self.damage() {
+                None => RunState::Done,
+                Some(why) => RunState::Damaged(why),
             };
         }
         match fs::read_to_string(self.file(FAILED)) {
@@ -124,14 +127,24 @@ impl RunDir {
         serde_json::from_str(&text).ok()
     }
 
-    fn verify(&self) -> bool {
-        self.done_marker().is_some_and(|marker| {
-            !marker.record.is_empty()
-                && marker
-                    .record
-                    .iter()
-                    .all(|(name, hash)| file_sha256(&self.file(name)).is_ok_and(|h| &h == hash))
-        })
+    /// What does not match DONE, naming the file; None when every listed file has its hash.
+    fn damage(&self) -> Option<String> {
+        let Some(marker) = self.done_marker() else {
+            return Some(format!(
+                "{DONE} is not a readable seal (JSON with record hashes)"
+            ));
+        };
+        if marker.record.is_empty() {
+            return Some(format!("{DONE} lists no record file"));
+        }
+        marker
+            .record
+            .iter()
+            .find_map(|(name, hash)| match file_sha256(&self.file(name)) {
+                Ok(h) if &h == hash => None,
+                Ok(_) => Some(format!("{name} differs from the hash in {DONE}")),
+                Err(e) => Some(format!("{name}, listed in {DONE}, cannot be read ({e})")),
+            })
     }
 
     /// Empties the directory (a partial or failed run is redone from scratch) and creates it.

@@ -360,6 +360,13 @@ pub fn run_all(
                 checkpoint::remove(&checkpoint_path(exp_dir, &r.id))?;
             }
             RunState::Failed(_) if !opts.retry_failed => summary.failed_before += 1,
+            RunState::Damaged(why) => {
+                eprintln!(
+                    "run {}: its record is damaged ({why}); running it again from the start",
+                    r.id
+                );
+                todo.push(r);
+            }
             _ => todo.push(r),
         }
     }

@@ -243,7 +243,12 @@ pub fn table2_cells(
             p: config.env.p,
             done: count(|s| *s == RunState::Done),
             failed,
-            partial: count(|s| matches!(s, RunState::Partial | RunState::Pending)),
+            partial: count(|s| {
+                matches!(
+                    s,
+                    RunState::Partial | RunState::Damaged(_) | RunState::Pending
+                )
+            }),
             average_reward: Aggregate::of(&col(|x| Some(x.average_reward)), cfg, &mut rng),
             reward_variance: Aggregate::of(&col(|x| Some(x.reward_variance)), cfg, &mut rng),
             episodes: Aggregate::of(
@@ -408,6 +413,28 @@ fn with_reference_checked(
     Ok(cfg)
 }
 
+/// Warns on stderr of each run whose record no longer matches its DONE, naming the file, and
+/// returns one Markdown line per such run. They are left out of every table (not finished).
+fn damaged_runs(runs: &[RunInfo]) -> Vec<String> {
+    let damaged: Vec<String> = runs
+        .iter()
+        .filter_map(|r| match &r.state {
+            RunState::Damaged(why) => {
+                eprintln!(
+                    "warning: run {} is damaged: {why}; it is left out (`auvtrack run` runs it again)",
+                    r.dir.display()
+                );
+                Some(format!("- {}: {why}", r.id))
+            }
+            _ => None,
+        })
+        .collect();
+    if !damaged.is_empty() {
+        eprintln!("warning: {} damaged run(s) left out", damaged.len());
+    }
+    damaged
+}
+
 /// Reads the runs of `experiment_dir` that `select` admits and writes `runs.{csv,parquet}`
 /// (every run's metrics), `table2.{md,csv,tex}`, Tables 3 and 4 and the figures into `out`;
 /// returns the Markdown. A pure function of the run records.
@@ -419,6 +446,8 @@ pub fn report(
 ) -> anyhow::Result<String> {
     cfg.validate().map_err(anyhow::Error::msg)?;
     let mut runs = discover(experiment_dir)?;
+    // Named whatever the selection (`--sealed` would hide them) and whether config.json reads.
+    let damaged = damaged_runs(&runs);
     runs.retain(|r| r.config.is_some());
     let reference_started = runs
         .iter()
@@ -470,6 +499,12 @@ pub fn report(
         t.notes = format!(
             "\nFailed runs (results, not retried):\n\n{}\n",
             failures.join("\n")
+        );
+    }
+    if !damaged.is_empty() {
+        t.notes += &format!(
+            "\nDamaged runs (left out: a record file differs from its DONE; `auvtrack run` runs them again):\n\n{}\n",
+            damaged.join("\n")
         );
     }
     let mut md = t.write_all(out, "table2", &intro, &format!("Table 2 ({name})"))?;

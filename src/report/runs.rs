@@ -46,12 +46,16 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
             .and_then(|n| n.to_str())
             .unwrap_or_default()
             .to_string();
-        let meta: Option<serde_json::Value> = std::fs::read_to_string(path.join("config.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let config = meta
-            .as_ref()
-            .and_then(|m| serde_json::from_value::<Config>(m["config"].clone()).ok());
+        let (meta, config) = match read_meta(&path.join("config.json")) {
+            Ok((meta, config)) => (Some(meta), Some(config)),
+            Err(why) => {
+                eprintln!(
+                    "warning: {}: {why}; the run is left out",
+                    path.join("config.json").display()
+                );
+                (None, None)
+            }
+        };
         let variant = meta
             .as_ref()
             .and_then(|m| m["variant"].as_str().map(str::to_string));
@@ -72,6 +76,16 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
     }
     runs.sort_by(|a, b| a.id.cmp(&b.id));
     Ok(runs)
+}
+
+/// A run's `config.json` and the config in it, or why it cannot be read.
+fn read_meta(file: &Path) -> Result<(serde_json::Value, Config), String> {
+    let text = std::fs::read_to_string(file).map_err(|e| format!("cannot be read ({e})"))?;
+    let meta: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("is not JSON ({e})"))?;
+    let config = serde_json::from_value::<Config>(meta["config"].clone())
+        .map_err(|e| format!("its `config` is not a run's config ({e})"))?;
+    Ok((meta, config))
 }
 
 /// A lazy scan of the finished runs' `episodes.parquet`, with `run`, `late_start` and
