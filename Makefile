@@ -7,7 +7,7 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 
-.PHONY: build test bench smoke table2 table3 table4 sweeps ablations ablations-smoke notebooks pyenv clean
+.PHONY: build test crosscheck bench smoke table2 table3 table4 sweeps ablations ablations-smoke notebooks pyenv clean
 
 build:
 	$(CARGO) build --release --locked
@@ -19,6 +19,19 @@ test: pyenv
 	AUVTRACK_PYTHON=$(abspath $(PY)) $(CARGO) test --release --locked --workspace
 	$(PY) -m pip install --quiet --disable-pip-version-check ./python
 	$(PY) -m pytest -q python/tests
+
+# Stable-Baselines3 on this environment (needs PyTorch, ~5 GB, so not part of `make test` or CI):
+# SB3's env checker, then analysis/sb3_crosscheck.py at CROSSCHECK_SEEDS x CROSSCHECK_EPISODES
+# (by default 1 x 2 episodes, which only shows that it runs: SB3 learns from episode 500 on;
+# results/sb3-crosscheck/ was 3 seeds x 1500 episodes, ~25 minutes of one core a run).
+CROSSCHECK_SEEDS    ?= 1
+CROSSCHECK_EPISODES ?= 2
+crosscheck: pyenv build
+	$(PY) -m pip install --quiet --disable-pip-version-check -r python/requirements-crosscheck.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check ./python
+	$(PY) -m pytest -q python/tests-sb3
+	$(PY) analysis/sb3_crosscheck.py $(RESULTS)/sb3-crosscheck-smoke --seeds $(CROSSCHECK_SEEDS) --episodes $(CROSSCHECK_EPISODES)
+	$(BIN) report $(RESULTS)/sb3-crosscheck-smoke --summary
 
 bench: build
 	$(BIN) bench env
@@ -46,9 +59,13 @@ sweeps: build
 		nice -n 10 $(SWEEP_BIN) run experiments/$$s.toml --results $(RESULTS) --jobs $(JOBS) --deadline $$at || status=$$?; \
 	done; exit $$status
 
+# Ends with a short screen: the head of Table 2, where the tables and figures are, how to open
+# a run in Foxglove (`auvtrack report $(RESULTS)/smoke` prints every table).
 smoke: build
 	$(BIN) run experiments/smoke.toml --results $(RESULTS) --jobs $(JOBS)
-	$(BIN) report $(RESULTS)/smoke
+	$(BIN) report $(RESULTS)/smoke --summary
+	@echo "make smoke: the paper's 9 cells (3 algorithms x 3 p) at smoke size, 1 seed x 12 episodes each, end to end:"
+	@echo "the pipeline works on this machine; at this size the numbers are no result (make table2 is the paper's sweep: hours)."
 
 table3 table4: build
 	$(BIN) report $(RESULTS)/table2
@@ -76,7 +93,8 @@ notebooks: pyenv build
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_alpha.ipynb $(abspath $(ALPHA_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_alpha.ipynb)
 	cd analysis && $(abspath $(PY)) run_notebooks.py ablation_offset_b.ipynb $(abspath $(OFFSET_RESULTS)) $(if $(NB_OUT),--output $(abspath $(NB_OUT))/ablation_offset_b.ipynb)
 
-# Python packages of the validation tests, the binding's tests and the notebooks (pinned).
+# Python packages of the validation tests, the binding's tests and the notebooks (pinned; no
+# PyTorch: `make crosscheck` adds it).
 pyenv: $(VENV)/.installed
 $(VENV)/.installed: analysis/requirements.txt python/requirements-test.txt
 	$(PYTHON) -m venv $(VENV)

@@ -2,7 +2,7 @@
 auvtrack trains on (auvtrack/REMUSTracking-v0, the Rust crate behind the binding), with the SPEC
 learner settings, beside auvtrack's own DDPG on the same protocol.
 
-    pip install ./python && pip install -r python/requirements-test.txt
+    make crosscheck   # or: pip install ./python -r python/requirements-test.txt -r python/requirements-crosscheck.txt
     .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --algos td3 &   # one core each
     .venv/bin/python analysis/sb3_crosscheck.py results/sb3-crosscheck --algos ddpg &
     target/release/auvtrack report results/sb3-crosscheck --set report.late_from=0.667

@@ -226,3 +226,44 @@ fn policy_field_of_a_trained_run() {
     assert_eq!(code, Some(2));
     assert!(err.contains("critic.f32"), "{err}");
 }
+
+#[test]
+fn report_summary_is_a_short_screen_pointing_at_the_files() {
+    let (_dir, run) = tiny_trained_run();
+    let exp = run.parent().unwrap();
+    let (code, full, err) = auvtrack(&["report", exp.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let written = std::fs::read(exp.join("table2.md")).unwrap();
+    let (code, out, err) = auvtrack(&["report", exp.to_str().unwrap(), "--summary"]);
+    assert_eq!(code, Some(0), "{err}");
+    // The same files, a far shorter screen.
+    assert_eq!(std::fs::read(exp.join("table2.md")).unwrap(), written);
+    assert!(
+        out.lines().count() < 20 && out.len() * 2 < full.len(),
+        "{out}"
+    );
+    assert!(
+        out.starts_with(&format!(
+            "Report of {}: 1 finished runs in 1 cells.",
+            exp.display()
+        )),
+        "{out}"
+    );
+    let table2 = String::from_utf8(written).unwrap();
+    let row = table2.lines().find(|l| l.starts_with("| DDPG")).unwrap();
+    assert!(out.contains(row), "{out}");
+    assert!(
+        out.contains(&format!("Figures: {}/", exp.join("figures").display())),
+        "{out}"
+    );
+    assert!(
+        out.contains("learning_curves.png") && out.contains("table2.tex"),
+        "{out}"
+    );
+    let mcap = run.join("episodes.mcap");
+    assert!(
+        out.contains(&format!("Open local file -> {}", mcap.display())),
+        "{out}"
+    );
+    assert!(out.contains("foxglove/auvtrack-layout.json"), "{out}");
+}

@@ -29,12 +29,85 @@ def pd_action(obs, dt: float = 0.1) -> np.ndarray:
     return _core.pd_action(np.asarray(obs, dtype=np.float64), dt)
 
 
+def _finite(value: Any) -> bool:
+    """Whether a setting holds only finite numbers (lists included); JSON has no inf or nan."""
+    if isinstance(value, (list, tuple)):
+        return all(_finite(v) for v in value)
+    if isinstance(value, (float, np.floating)):
+        return bool(np.isfinite(value))
+    return True
+
+
+def _plain(value: Any) -> Any:
+    """NumPy scalars and arrays as the Python values JSON takes."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _number(name: str, value: Any, allowed: str) -> float:
+    """`value` as a float, or a ValueError naming the argument and what is allowed."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: {value!r}; allowed: {allowed}") from None
+    if not np.isfinite(x):
+        raise ValueError(f"{name}: {value!r}; allowed: {allowed}")
+    return x
+
+
+def _seed(name: str, seed: Any) -> int | None:
+    """A seed: None or an integer in [0, 2**64)."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, float)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise ValueError(f"{name}: {seed!r}; allowed: None or an integer in [0, 2**64)")
+    return int(seed)
+
+
 def _overrides(p: float, overrides: dict[str, Any]) -> str:
     """Dotted config keys as `auvtrack train --set` takes them, as JSON for the core."""
-    settings = {"env.p": float(p)}
+    settings = {"env.p": _number("p", p, "a probability in [0, 1]")}
     for key, value in overrides.items():
+        value = _plain(value)
+        if not _finite(value):
+            raise ValueError(f"{key}: {value!r}; allowed: finite numbers only (no inf or nan)")
+        try:
+            json.dumps(value)
+        except TypeError:
+            raise ValueError(f"{key}: {value!r}; allowed: a number, boolean, string or list") from None
         settings[key] = value
     return json.dumps(settings)
+
+
+def _reset_options(options: dict[str, Any] | None, kappa: float) -> tuple[float, str]:
+    """The (kappa, start) of `reset(options=...)`, or a ValueError naming the bad option."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - {"kappa", "start"})
+    if unknown:
+        raise ValueError(f"reset options: unknown {unknown}; allowed: kappa, start")
+    kappa = _number("kappa", options.get("kappa", kappa), "a reward weight in [0, 1]")
+    if not 0.0 <= kappa <= 1.0:
+        raise ValueError(f"kappa: {kappa}; allowed: a reward weight in [0, 1]")
+    start = options.get("start", "train")
+    if start not in ("train", "test"):
+        raise ValueError(f"start: {start!r}; allowed: \"train\" (the training annulus) or \"test\" (the SPEC evaluation start)")
+    return kappa, start
+
+
+def _actions(actions: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """`actions` as float64 of `shape`, or a ValueError naming `name` and the shape allowed."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: {actions!r}; allowed: numbers, shape {shape}") from None
+    if a.size != int(np.prod(shape)):
+        raise ValueError(f"{name}: shape {a.shape}; allowed: shape {shape}, finite values clipped to [-1, 1]")
+    return np.ascontiguousarray(a.reshape(shape))
 
 
 _OBS = gym.spaces.Box(-np.inf, np.inf, shape=(7,), dtype=np.float64)
@@ -60,23 +133,22 @@ class TrackingEnv(gym.Env):
 
     def __init__(self, p: float = 0.0, seed: int | None = None, kappa: float = 0.5,
                  render_mode: str | None = None, **overrides: Any):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: {render_mode!r}; allowed: None or \"rgb_array\"")
+        self.kappa, _ = _reset_options(None, kappa)
+        self._first_seed = _seed("seed", seed)
         self._core = _core.Env(_overrides(p, overrides))
         self.config = json.loads(self._core.config_json())
         self.observation_space = _OBS
         self.action_space = _ACT
-        self.kappa = float(kappa)
         self.render_mode = render_mode
-        self._first_seed = seed
         self._started = False
         self._last_info: dict[str, Any] = {}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        seed = _seed("seed", seed)
+        kappa, start = _reset_options(options, self.kappa)
         super().reset(seed=seed)
-        options = dict(options or {})
-        kappa = float(options.pop("kappa", self.kappa))
-        start = options.pop("start", "train")
-        if options:
-            raise ValueError(f"reset options: unknown {sorted(options)}; allowed: kappa, start")
         if seed is None and not self._started:
             # The first episode: the constructor's seed, else fresh entropy.
             seed = self._first_seed
@@ -88,7 +160,7 @@ class TrackingEnv(gym.Env):
         return obs, {}
 
     def step(self, action):
-        obs, reward, truncated, info = self._core.step(np.asarray(action, dtype=np.float64).reshape(2))
+        obs, reward, truncated, info = self._core.step(_actions(action, (2,), "action"))
         self._last_info = info
         return obs, float(reward), False, bool(truncated), info
 
@@ -133,31 +205,31 @@ class VectorTrackingEnv(gym.vector.VectorEnv):
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int, p: float = 0.0, kappa: float = 0.5, **overrides: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs: {num_envs!r}; allowed: an integer >= 1")
+        self.kappa, _ = _reset_options(None, kappa)
         self._core = _core.VecEnv(int(num_envs), _overrides(p, overrides))
         self.num_envs = int(num_envs)
-        self.kappa = float(kappa)
         self.single_observation_space = _OBS
         self.single_action_space = _ACT
         self.observation_space = gym.vector.utils.batch_space(_OBS, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(_ACT, self.num_envs)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
-        options = dict(options or {})
-        kappa = float(options.pop("kappa", self.kappa))
-        start = options.pop("start", "train")
-        if options:
-            raise ValueError(f"reset options: unknown {sorted(options)}; allowed: kappa, start")
+        kappa, start = _reset_options(options, self.kappa)
         if seed is None:
             seeds = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [_seed("seed", int(seed) + i) for i in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            seeds = [_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: {len(seeds)} seeds; allowed: one per environment ({self.num_envs}) or one int")
         return self._core.reset(seeds, kappa, start), {}
 
     def step(self, actions):
         obs, rewards, terminated, truncated = self._core.step(
-            np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+            _actions(actions, (self.num_envs, 2), "actions")
         )
         return obs, rewards, terminated, truncated, {}
 

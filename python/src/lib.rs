@@ -32,6 +32,29 @@ fn start(name: &str) -> PyResult<Start> {
     }
 }
 
+/// `kappa` if it is a reward weight (in [0, 1], as `env.kappa_final`), else a ValueError.
+fn kappa_checked(kappa: f64) -> PyResult<f64> {
+    if (0.0..=1.0).contains(&kappa) {
+        Ok(kappa)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "kappa: {kappa}; allowed: a reward weight in [0, 1]"
+        )))
+    }
+}
+
+/// `[a0, a1]` if both are finite (the environment clips them to [-1, 1]), else a ValueError:
+/// a NaN would make the reward and the state NaN for the rest of the episode.
+fn action_checked(what: &str, a0: f64, a1: f64) -> PyResult<[f64; 2]> {
+    if a0.is_finite() && a1.is_finite() {
+        Ok([a0, a1])
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{what}: [{a0}, {a1}]; allowed: finite numbers (clipped to [-1, 1])"
+        )))
+    }
+}
+
 /// What `Env.step` returns: observation, reward, truncated, info.
 type StepResult<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, Bound<'py, PyDict>);
 
@@ -98,11 +121,13 @@ impl Env {
         kappa: f64,
         start_from: &str,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let from = start(start_from)?;
+        let kappa = kappa_checked(kappa)?;
         if let Some(s) = seed {
             self.episode.rng = stream(s, Stream::Environment);
         }
         self.episode.kappa = kappa;
-        self.episode.start = start(start_from)?;
+        self.episode.start = from;
         Ok(PyArray1::from_slice(py, &self.episode.reset()))
     }
 
@@ -119,8 +144,9 @@ impl Env {
                 a.len()
             )));
         }
+        let action = action_checked("action", a[0], a[1])?;
         let e = &mut self.episode;
-        let step = e.env.step([a[0], a[1]], &mut e.rng);
+        let step = e.env.step(action, &mut e.rng);
         e.obs = step.state;
         let info = PyDict::new(py);
         let v = |x: nalgebra::Vector2<f64>| [x[0], x[1]];
@@ -199,6 +225,7 @@ impl VecEnv {
         start_from: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let from = start(start_from)?;
+        let kappa = kappa_checked(kappa)?;
         let mut obs = Vec::with_capacity(self.episodes.len());
         for (i, e) in self.episodes.iter_mut().enumerate() {
             if let Some(Some(s)) = seeds.get(i) {
@@ -227,6 +254,10 @@ impl VecEnv {
                 a.shape()
             )));
         }
+        // Every row is checked before any environment steps: a bad row changes nothing.
+        let rows = (0..n)
+            .map(|i| action_checked(&format!("actions[{i}]"), a[[i, 0]], a[[i, 1]]))
+            .collect::<PyResult<Vec<_>>>()?;
         let steps = self.cfg.env.steps_per_episode;
         let mut obs = vec![0.0; n * STATE_DIM];
         let (mut rewards, mut truncated) = (vec![0.0; n], vec![false; n]);
@@ -237,7 +268,7 @@ impl VecEnv {
                 self.needs_reset[i] = false;
                 continue;
             }
-            let step = e.env.step([a[[i, 0]], a[[i, 1]]], &mut e.rng);
+            let step = e.env.step(rows[i], &mut e.rng);
             e.obs = step.state;
             row.copy_from_slice(&step.state);
             rewards[i] = step.reward;
@@ -292,12 +323,19 @@ fn rollout<'py>(
     actions: PyReadonlyArray2<f64>,
 ) -> PyResult<RolloutResult<'py>> {
     let cfg = config(overrides)?;
+    let kappa = kappa_checked(kappa)?;
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut rng = stream(seed, Stream::Environment);
     let mut obs = vec![env.reset(start(start_from)?, kappa, &mut rng).to_vec()];
     let mut rewards = Vec::new();
+    if actions.as_array().shape()[1] != 2 {
+        return Err(PyValueError::new_err(format!(
+            "actions: shape {:?}; expected (T, 2)",
+            actions.as_array().shape()
+        )));
+    }
     for a in actions.as_array().rows() {
-        let step = env.step([a[0], a[1]], &mut rng);
+        let step = env.step(action_checked("actions", a[0], a[1])?, &mut rng);
         obs.push(step.state.to_vec());
         rewards.push(step.reward);
     }

@@ -93,8 +93,3 @@ def test_episodes_end_by_a_time_limit_only():
         assert not terminated
         assert truncated == (t == 199)
 
-
-def test_stable_baselines3s_checker_passes():
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-    sb3_check_env(auvtrack.TrackingEnv(p=0.25, seed=5), warn=True)

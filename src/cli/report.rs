@@ -1,6 +1,6 @@
 //! `auvtrack report`: Tables 2-4 and the figures of an experiment directory.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Args;
@@ -28,6 +28,11 @@ pub struct ReportArgs {
     /// (one run with `--retry-failed` reruns failed runs, so they are not final there).
     #[arg(long)]
     sealed: bool,
+    /// Print a short summary for a first look (what was reported, the head of Table 2, where
+    /// the tables and figures are, how to open a run in Foxglove) instead of every table; the
+    /// files written are the same.
+    #[arg(long)]
+    summary: bool,
 }
 
 /// The report settings with `report.*` overrides applied.
@@ -93,10 +98,91 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
                 .is_some_and(|c| filters.admit(c, r.variant.as_deref()))
     };
     let md = report(&args.dir, &out, &cfg, &select)?;
+    if args.summary {
+        print!("{}", summary(&args.dir, &out, &md));
+        return Ok(ExitCode::SUCCESS);
+    }
     println!("{md}");
     eprintln!(
         "wrote {0}/runs.csv, table2.md, table2.csv, table2.tex (and Tables 3/4 where they apply) and {0}/figures/",
         out.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The short screen of `--summary`: the report's first sentence, Table 2's first rows, the
+/// files written, and how to open one of the runs in Foxglove.
+fn summary(dir: &Path, out: &Path, md: &str) -> String {
+    const ROWS: usize = 9;
+    let mut s = String::new();
+    let intro = md
+        .lines()
+        .find(|l| l.contains("finished runs in"))
+        .and_then(|l| l.split(". ").next())
+        .unwrap_or("no finished runs");
+    s += &format!("Report of {}: {intro}.\n\n", dir.display());
+    let table: Vec<&str> = md
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    let shown = table.len().min(ROWS + 2);
+    s += &format!(
+        "Table 2 ({} of {} rows; all of it in {}):\n",
+        shown.saturating_sub(2),
+        table.len().saturating_sub(2),
+        out.join("table2.md").display()
+    );
+    for line in &table[..shown] {
+        s += line;
+        s += "\n";
+    }
+    let listing = |d: &Path| -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(d)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.path().is_file())
+            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+            .filter(|n| !n.starts_with('.') && !n.ends_with(".claim"))
+            .collect();
+        names.sort();
+        names
+    };
+    s += &format!(
+        "\nTables: {}/ ({})\nFigures: {}/ ({})\n",
+        out.display(),
+        listing(out).join(", "),
+        out.join("figures").display(),
+        listing(&out.join("figures")).join(", ")
+    );
+    let mut runs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("episodes.mcap").is_file())
+        .collect();
+    runs.sort();
+    match runs.first() {
+        Some(run) => {
+            s += &format!(
+                "\nEach run is a directory {}/<run-id>/ (config.json, episodes.parquet, eval.parquet, DONE).\n\
+                 To watch one in Foxglove (https://app.foxglove.dev or the desktop app): Open local file -> \
+                 {}, then Layouts -> Import from file -> foxglove/auvtrack-layout.json.\n\
+                 `auvtrack inspect {}` lists what the file holds; `auvtrack report {}` prints every table.\n",
+                dir.display(),
+                run.join("episodes.mcap").display(),
+                run.display(),
+                dir.display()
+            );
+        }
+        None => {
+            s += &format!(
+                "\nNo run of {} has its episodes.mcap here (committed records leave it out: `auvtrack verify --keep RUN` regenerates it).\n",
+                dir.display()
+            );
+        }
+    }
+    s
 }
