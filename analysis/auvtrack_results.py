@@ -13,6 +13,17 @@ import numpy as np
 import polars as pl
 
 THRESHOLD = -40.0
+REPOSITORY = pathlib.Path(__file__).resolve().parent.parent
+
+
+def shown(path: str | pathlib.Path) -> str:
+    """`path` as a notebook prints it: relative to the repository where it lies inside it, so
+    that an executed notebook's outputs do not depend on where the clone is."""
+    p = pathlib.Path(path).resolve()
+    try:
+        return p.relative_to(REPOSITORY).as_posix()
+    except ValueError:
+        return str(p)
 
 
 def schedule_label(alpha: dict) -> str:
