@@ -44,11 +44,12 @@ table2: build
 	$(BIN) report $(RESULTS)/table2
 
 # The open paper-scale sweeps one after the other (Table 2 in f32, then the ablations in bf16),
-# niced, all inside one budget of BUDGET minutes: each resumes where it stopped and exits 0 at
-# the deadline, so one call a session keeps every core busy however far each sweep got (a
-# sweep with failed runs does not stop the next; the call exits with its status). They
-# run a copy of the binary, so rebuilding meanwhile changes nothing under them. Afterwards:
-# `git add` the sealed run directories and `auvtrack report DIR --sealed`.
+# niced, within one time budget of BUDGET minutes: each resumes where it stopped and ends
+# cleanly (exit 0) at the deadline, so every call keeps every core busy until then and the next
+# call, on this machine or another holding the records, goes on from there. A sweep with failed
+# runs does not stop the next; the call exits with its status. They run a copy of the binary,
+# so rebuilding meanwhile changes nothing under them. Afterwards: `git add` the sealed run
+# directories and `auvtrack report DIR --sealed`.
 BUDGET ?= 150
 SWEEPS ?= table2 ablation-alpha ablation-offset-b
 SWEEP_BIN := target/sweep/auvtrack
