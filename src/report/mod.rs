@@ -177,7 +177,7 @@ pub struct Cell {
     pub done: usize,
     /// Failed runs, with their seeds and reasons.
     pub failed: Vec<(u64, String)>,
-    /// Started but unfinished runs.
+    /// Started but unfinished runs, and damaged ones (a record file no longer matches DONE).
     pub partial: usize,
     /// Average reward.
     pub average_reward: Aggregate,
