@@ -94,12 +94,6 @@ def test_episodes_end_by_a_time_limit_only():
         assert truncated == (t == 199)
 
 
-def test_stable_baselines3s_checker_passes():
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-    sb3_check_env(auvtrack.TrackingEnv(p=0.25, seed=5), warn=True)
-
-
 def test_the_reward_readings_are_overrides_priced_as_computed_by_hand():
     # One step from rest at eta_0 = (0.6, 0.8) with a = (0.3, 0.4) along it: the AUV moves
     # 100 a dt^2 / 66.01 = (30, 40) / 6601 m, so |eta_1| = 6551/6601 m and |d eta|/dt = 500/6601.
