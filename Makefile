@@ -43,7 +43,8 @@ table2: build
 	$(BIN) run experiments/table2.toml --results $(RESULTS) --jobs $(JOBS)
 	$(BIN) report $(RESULTS)/table2
 
-# The open paper-scale sweeps one after the other (Table 2 in f32, then the ablations in bf16),
+# The open paper-scale sweeps one after the other (Table 2's 30-seed p = 0.25 column, then the
+# reward readings, both f32; the completed ones skip their sealed runs and only cost a plan),
 # niced, within one time budget of BUDGET minutes: each resumes where it stopped and ends
 # cleanly (exit 0) at the deadline, so every call keeps every core busy until then and the next
 # call, on this machine or another holding the records, goes on from there. A sweep with failed
@@ -51,7 +52,7 @@ table2: build
 # so rebuilding meanwhile changes nothing under them. Afterwards: `git add` the sealed run
 # directories and `auvtrack report DIR --sealed`.
 BUDGET ?= 150
-SWEEPS ?= table2 ablation-alpha ablation-offset-b
+SWEEPS ?= table2-p025-seeds reward-readings
 SWEEP_BIN := target/sweep/auvtrack
 sweeps: build
 	mkdir -p $(dir $(SWEEP_BIN)) && cp $(BIN) $(SWEEP_BIN).new && mv $(SWEEP_BIN).new $(SWEEP_BIN)
