@@ -75,7 +75,7 @@ impl Improvement {
 
     fn new(p: f64, resamples: &[f64], cfg: &ReportConfig, strata: Vec<(usize, usize)>) -> Self {
         let (lo, hi) = percentile_interval(resamples, cfg.confidence);
-        let (n, m) = strata.iter().fold((0, 0), |(n, m), (x, y)| (n + x, m + y));
+        let (n, m) = total_runs(&strata);
         let cell = format!(
             "{} [{}, {}] ({n} vs {m} runs)",
             pretty(Some(p), 2),
@@ -94,9 +94,7 @@ impl Improvement {
 
     /// Runs on each side over every stratum.
     pub fn runs(&self) -> (usize, usize) {
-        self.strata
-            .iter()
-            .fold((0, 0), |(n, m), (x, y)| (n + x, m + y))
+        total_runs(&self.strata)
     }
 
     /// The three CSV values: P and its interval.
@@ -120,6 +118,11 @@ impl Improvement {
             Verdict::NotResolved
         }
     }
+}
+
+/// Runs on each side summed over `strata`.
+fn total_runs(strata: &[(usize, usize)]) -> (usize, usize) {
+    strata.iter().fold((0, 0), |(n, m), (x, y)| (n + x, m + y))
 }
 
 /// What a comparison decides.
