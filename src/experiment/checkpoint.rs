@@ -106,20 +106,20 @@ pub fn read(path: &Path, run_id: &str, maker: &str) -> Result<Option<Checkpoint>
             "its contents do not match their hash (truncated or corrupted)",
         ));
     }
+    // Whose it is comes first in the body: read that alone, so that another code's checkpoint,
+    // whose training state may be laid out otherwise, is named as such, not as undecodable.
+    let ((owner, writer), _) = postcard::take_from_bytes::<(String, String)>(body)
+        .map_err(|e| invalid(&format!("cannot decode it: {e}")))?;
+    if owner != run_id {
+        return Err(invalid(&format!("it belongs to run {owner}, not {run_id}")));
+    }
+    if writer != maker {
+        return Err(invalid(&format!(
+            "it was written by other code or on another CPU ({writer}; this is {maker})"
+        )));
+    }
     let checkpoint: Checkpoint =
         postcard::from_bytes(body).map_err(|e| invalid(&format!("cannot decode it: {e}")))?;
-    if checkpoint.run_id != run_id {
-        return Err(invalid(&format!(
-            "it belongs to run {}, not {run_id}",
-            checkpoint.run_id
-        )));
-    }
-    if checkpoint.maker != maker {
-        return Err(invalid(&format!(
-            "it was written by other code or on another CPU ({}; this is {maker})",
-            checkpoint.maker
-        )));
-    }
     Ok(Some(checkpoint))
 }
 
@@ -195,6 +195,22 @@ mod tests {
         assert!(
             invalid(read(&path, "run1", "code A")),
             "a truncated checkpoint"
+        );
+        // Another code's checkpoint whose state no longer decodes is named by its maker.
+        let body = postcard::to_stdvec(&("run1", "code C", [7u8; 5])).unwrap();
+        let mut other = MAGIC.to_vec();
+        other.extend_from_slice(&0u64.to_le_bytes());
+        other.extend_from_slice(&Sha256::digest(&body));
+        other.extend_from_slice(&body);
+        fs::write(&path, &other).unwrap();
+        let e = read(&path, "run1", "code A").err().unwrap().to_string();
+        assert!(
+            e.contains("written by other code") && e.contains("code C"),
+            "{e}"
+        );
+        assert!(
+            read(&path, "run1", "code C").is_err(),
+            "its state is no training state"
         );
         remove(&path).unwrap();
         assert!(read(&path, "run1", "code A").unwrap().is_none());
