@@ -43,16 +43,16 @@ table2: build
 	$(BIN) run experiments/table2.toml --results $(RESULTS) --jobs $(JOBS)
 	$(BIN) report $(RESULTS)/table2
 
-# The open paper-scale sweeps one after the other (Table 2's 30-seed p = 0.25 column, then the
-# reward readings, both f32; the completed ones skip their sealed runs and only cost a plan),
-# niced, within one time budget of BUDGET minutes: each resumes where it stopped and ends
+# The open paper-scale sweeps one after the other (Table 2's 30-seed p = 0.25 column, the
+# reward readings, then TD3 under four samplers, all f32; the completed ones skip their sealed
+# runs and only cost a plan), niced, within one time budget of BUDGET minutes: each resumes where it stopped and ends
 # cleanly (exit 0) at the deadline, so every call keeps every core busy until then and the next
 # call, on this machine or another holding the records, goes on from there. A sweep with failed
 # runs does not stop the next; the call exits with its status. They run a copy of the binary,
 # so rebuilding meanwhile changes nothing under them. Afterwards: `git add` the sealed run
 # directories and `auvtrack report DIR --sealed`.
 BUDGET ?= 150
-SWEEPS ?= table2-p025-seeds reward-readings
+SWEEPS ?= table2-p025-seeds reward-readings sound-learners
 SWEEP_BIN := target/sweep/auvtrack
 sweeps: build
 	mkdir -p $(dir $(SWEEP_BIN)) && cp $(BIN) $(SWEEP_BIN).new && mv $(SWEEP_BIN).new $(SWEEP_BIN)

@@ -6,32 +6,27 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
+use common::tiny::Tiny;
 use common::{bin, spec_file};
 
 /// A tiny spec: 2 runs of 3 short episodes (the learner starts at once).
-const TINY: &str = r#"
-[experiment]
-name = "tiny"
-seeds = 1
-[grid]
-algorithm = ["ddpg", "aerdpg"]
-[env]
-steps_per_episode = 20
-[agent]
-actor_hidden = [8]
-critic_state_hidden = [8]
-critic_action_hidden = [8]
-critic_joint_hidden = [8]
-batch_size = 8
-[replay]
-capacity = 100
-[train]
-episodes = 3
-learning_starts = 20
-[eval]
-episodes = 1
-p = [0.0]
-"#;
+fn tiny() -> String {
+    Tiny {
+        algorithms: &["ddpg", "aerdpg"],
+        p: &[],
+        steps: 20,
+        width: 8,
+        batch: 8,
+        capacity: 100,
+        episodes: 3,
+        learning_starts: Some(20),
+        trajectory_every: None,
+        eval_episodes: 1,
+        eval_p: &[0.0],
+        ..Tiny::default()
+    }
+    .toml()
+}
 
 fn auvtrack(args: &[&str], cwd: &Path) -> (Option<i32>, String, String) {
     let out = Command::new(bin())
@@ -88,7 +83,7 @@ fn refused(cases: &[(&[&str], &[&str])], cwd: &Path) {
 
 #[test]
 fn the_issues_cases_1_to_5_and_7_exit_2_with_one_line() {
-    let (dir, spec) = spec_file(TINY);
+    let (dir, spec) = spec_file(&tiny());
     let spec = spec.to_str().unwrap();
     refused(
         &[
@@ -149,7 +144,7 @@ fn the_issues_cases_1_to_5_and_7_exit_2_with_one_line() {
 
 #[test]
 fn every_flag_refuses_a_bad_value_in_one_line() {
-    let (dir, spec) = spec_file(TINY);
+    let (dir, spec) = spec_file(&tiny());
     let spec = spec.to_str().unwrap();
     let no_run = dir.path().join("nothing");
     let no_run = no_run.to_str().unwrap();
@@ -239,7 +234,7 @@ fn every_flag_refuses_a_bad_value_in_one_line() {
 
 #[test]
 fn set_values_of_the_wrong_type_or_range_name_the_key() {
-    let (dir, _) = spec_file(TINY);
+    let (dir, _) = spec_file(&tiny());
     let cases: &[(&str, &[&str])] = &[
         (
             "env.include_heave_uw=maybe",
@@ -281,7 +276,7 @@ fn set_values_of_the_wrong_type_or_range_name_the_key() {
 
 #[test]
 fn a_damaged_record_is_named_by_report_and_run_reruns_it_saying_why() {
-    let (dir, spec) = spec_file(TINY);
+    let (dir, spec) = spec_file(&tiny());
     let results = dir.path().join("results");
     let r = results.to_str().unwrap();
     let s = spec.to_str().unwrap();
@@ -371,7 +366,7 @@ fn a_damaged_record_is_named_by_report_and_run_reruns_it_saying_why() {
 
 #[test]
 fn report_names_an_unreadable_config_and_leaves_the_run_out() {
-    let (dir, spec) = spec_file(TINY);
+    let (dir, spec) = spec_file(&tiny());
     let results = dir.path().join("results");
     let (code, _, err) = auvtrack(
         &[

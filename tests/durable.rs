@@ -10,32 +10,18 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// One run, a few seconds long, checkpointing every 3 of its 45 episodes.
-const ONE_RUN: &str = r#"
-[experiment]
-name = "tiny"
-seeds = 1
-[grid]
-algorithm = ["aerdpg"]
-"env.p" = [0.25]
-[env]
-steps_per_episode = 100
-[agent]
-actor_hidden = [32, 32]
-critic_state_hidden = [32]
-critic_action_hidden = [32]
-critic_joint_hidden = [32]
-batch_size = 32
-[replay]
-capacity = 1000
-[train]
-episodes = 45
-checkpoint_every = 3
-trajectory_every = 5
-[eval]
-episodes = 3
-p = [0.0, 0.5]
-"#;
+fn one_run() -> String {
+    Tiny {
+        width: 32,
+        episodes: 45,
+        trajectory_every: Some(5),
+        train: "checkpoint_every = 3\n",
+        ..Tiny::default()
+    }
+    .toml()
+}
 
+use common::tiny::Tiny;
 use common::{bin, spec_file, stderr};
 
 fn command(args: &[&str]) -> Command {
@@ -94,7 +80,7 @@ impl Lcg {
 
 #[test]
 fn sigkill_at_20_moments_then_resume_equals_an_uninterrupted_run_file_for_file() {
-    let (dir, spec) = spec_file(ONE_RUN);
+    let (dir, spec) = spec_file(&one_run());
     let (clean, killed) = (dir.path().join("clean"), dir.path().join("killed"));
     let t0 = Instant::now();
     assert!(sweep(&spec, &clean, &[]).status.success());
@@ -127,7 +113,7 @@ fn sigkill_at_20_moments_then_resume_equals_an_uninterrupted_run_file_for_file()
 
 /// Stops a sweep with `signal` after its first checkpoint, then resumes it.
 fn stop_with_then_resume(signal: i32) {
-    let (dir, spec) = spec_file(ONE_RUN);
+    let (dir, spec) = spec_file(&one_run());
     let (clean, stopped) = (dir.path().join("clean"), dir.path().join("stopped"));
     assert!(sweep(&spec, &clean, &[]).status.success());
 
@@ -177,7 +163,7 @@ fn sigusr1_as_slurm_sends_it_does_the_same() {
 #[test]
 fn a_deadline_stops_a_sweep_in_time_and_the_next_call_finishes_it_identically() {
     // Six runs of about a second each with one worker cannot finish in 2 s.
-    let six = ONE_RUN.replace("seeds = 1", "seeds = 3").replace(
+    let six = one_run().replace("seeds = 1", "seeds = 3").replace(
         "algorithm = [\"aerdpg\"]",
         "algorithm = [\"ddpg\", \"aerdpg\"]",
     );
@@ -219,7 +205,7 @@ fn a_deadline_stops_a_sweep_in_time_and_the_next_call_finishes_it_identically() 
 
 #[test]
 fn verify_reproduces_a_record_and_names_what_differs() {
-    let (dir, spec) = spec_file(ONE_RUN);
+    let (dir, spec) = spec_file(&one_run());
     let results = dir.path().join("r");
     assert!(sweep(&spec, &results, &[]).status.success());
     let run = run_dirs(&results).remove(0);
@@ -327,7 +313,7 @@ fn the_ignore_rules_keep_records_in_and_heavy_files_out() {
 #[test]
 fn a_records_only_copy_of_a_sweep_reports_the_same_tables_and_so_does_sealed_beside_a_started_run()
 {
-    let two = ONE_RUN
+    let two = one_run()
         .replace(
             "algorithm = [\"aerdpg\"]",
             "algorithm = [\"ddpg\", \"aerdpg\"]",
@@ -404,7 +390,7 @@ fn a_records_only_copy_of_a_sweep_reports_the_same_tables_and_so_does_sealed_bes
 
 #[test]
 fn slurm_tasks_checkpoint_before_their_time_limit_and_the_report_runs_whatever_their_state() {
-    let (dir, spec) = spec_file(ONE_RUN);
+    let (dir, spec) = spec_file(&one_run());
     let out = command(&[
         "submit",
         spec.to_str().unwrap(),

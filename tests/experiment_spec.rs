@@ -49,7 +49,7 @@ fn table2_and_smoke_expand_to_the_paper_grid() {
     let spec = Spec::load(&repo_spec("table2.toml")).unwrap();
     let runs = expand(&spec).unwrap();
     assert_eq!(runs.len(), 3 * 3 * 10);
-    for algo in Algorithm::ALL {
+    for algo in Algorithm::PAPER {
         for p in [0.0, 0.25, 0.5] {
             let cell: Vec<_> = runs
                 .iter()
@@ -147,6 +147,41 @@ replay.alpha = { shape = "step", end_episode = 2 }
 }
 
 #[test]
+fn a_named_learner_is_its_keys_and_the_keys_beside_it_refine_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let id = |name: &str, text: &str| {
+        let spec = format!("[experiment]\nname = \"{name}\"\n{text}");
+        let runs = expand(&Spec::load(&write(dir.path(), &format!("{name}.toml"), &spec)).unwrap());
+        runs.unwrap().remove(0)
+    };
+    // The concat-critic DDPG is the three critic keys of results/ddpg-collapse: the same run.
+    let named = id("named", "[agent]\nlearner = \"concat-critic-ddpg\"\n");
+    let keys = id(
+        "keys",
+        "[agent]\ncritic_state_hidden = []\ncritic_action_hidden = []\ncritic_joint_hidden = [256, 256]\n",
+    );
+    assert_eq!(named.id, keys.id);
+    // A key beside the learner refines it, written before or after it.
+    for text in [
+        "[agent]\nlearner = \"td3\"\ncritic_joint_hidden = [64]\n",
+        "[agent]\ncritic_joint_hidden = [64]\nlearner = \"td3\"\n",
+    ] {
+        let a = id("refined", text).config.agent;
+        assert_eq!(a.critic_joint_hidden, vec![64], "{text}");
+        assert!(a.twin_critics && a.policy_delay == 2 && a.target_noise == 0.2);
+    }
+    // A variant naming `ddpg` undoes the spec's TD3: the plain SPEC run.
+    let undone = id(
+        "undone",
+        "[agent]\nlearner = \"td3\"\n[[variant]]\nname = \"paper\"\nagent.learner = \"ddpg\"\n",
+    );
+    let plain = id("plain", "");
+    assert_eq!(undone.id, plain.id);
+    let td3 = id("td3", "[agent]\nlearner = \"td3\"\n");
+    assert_ne!(td3.id, plain.id);
+}
+
+#[test]
 fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let dir = tempfile::tempdir().unwrap();
     let a = write(
@@ -187,6 +222,12 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
         ("train", "checkpoint_every"),
         ("agent", "precision"),
         ("env", "reward"),
+        ("agent", "target_noise"),
+        ("agent", "target_noise_clip"),
+        ("agent", "policy_delay"),
+        ("agent", "twin_td_error"),
+        ("replay", "lap_alpha"),
+        ("replay", "lap_min_priority"),
     ] {
         before[table].as_object_mut().unwrap().remove(key);
     }
@@ -205,6 +246,12 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     let mut reading = cfg.clone();
     reading.env.reward.speed = auvtrack::env::TermForm::Squared;
     assert_ne!(run_id(&reading), run_id(cfg));
+    let mut delayed = cfg.clone();
+    delayed.agent.policy_delay = 2;
+    assert_ne!(run_id(&delayed), run_id(cfg));
+    let mut smoothed = cfg.clone();
+    smoothed.agent.target_noise = 0.2;
+    assert_ne!(run_id(&smoothed), run_id(cfg));
     // How often a run checkpoints changes how it is kept, not what it computes.
     let mut checkpoints = cfg.clone();
     checkpoints.train.checkpoint_every = 7;
@@ -222,6 +269,24 @@ fn assert_error(e: &SpecError, line: usize, key: &str, allowed: &str) {
 #[test]
 fn every_validation_error_names_file_line_column_key_and_what_is_allowed() {
     let head = "[experiment]\nname = \"x\"\n";
+    assert_error(
+        &err(&format!("{head}[agent]\nlearner = \"sac\"\n")),
+        4,
+        "agent.learner",
+        "allowed: ddpg, concat-critic-ddpg, td3",
+    );
+    assert_error(
+        &err(&format!("{head}[agent]\npolicy_delay = 0\n")),
+        4,
+        "agent.policy_delay",
+        "at least 1",
+    );
+    assert_error(
+        &err(&format!("{head}[replay]\nlap_min_priority = 0.0\n")),
+        4,
+        "replay.lap_min_priority",
+        "must be > 0",
+    );
     assert_error(
         &err(&format!("{head}[env]\nsigma = 1\n")),
         4,

@@ -1,46 +1,11 @@
 //! Finite-difference checks (f64) of every gradient the DDPG update computes.
 
-use auvtrack::agent::{AgentConfig, Batch, Ddpg};
-use auvtrack::nn::AdamConfig;
+mod common;
+
+use auvtrack::agent::{AgentConfig, Batch, CriticLoss, Ddpg};
+use common::learner::{assert_close, no_noise, random_batch, small_config, H};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const H: f64 = 1e-6;
-
-fn small_config(state: Vec<usize>, action: Vec<usize>, joint: Vec<usize>) -> AgentConfig {
-    let frozen = AdamConfig {
-        lr: 0.0,
-        ..AdamConfig::default()
-    };
-    AgentConfig {
-        actor_hidden: vec![6, 5],
-        critic_state_hidden: state,
-        critic_action_hidden: action,
-        critic_joint_hidden: joint,
-        actor_optimizer: frozen,
-        critic_optimizer: frozen,
-        batch_size: 5,
-        // Larger output layers than the SPEC's 3e-3 so that every gradient is well above rounding.
-        output_init_limit: 0.5,
-        ..AgentConfig::default()
-    }
-}
-
-fn random_batch(n: usize, rng: &mut ChaCha8Rng) -> Batch<f64> {
-    let mut b = Batch::zeros(n);
-    for v in b
-        .states
-        .iter_mut()
-        .chain(b.next_states.iter_mut())
-        .chain(b.actions.iter_mut())
-    {
-        *v = rng.random_range(-1.0..1.0);
-    }
-    for v in b.rewards.iter_mut() {
-        *v = rng.random_range(-1.0..0.0);
-    }
-    b
-}
 
 /// Critic loss mean w (y - Q(s, a))^2 with y from the (fixed) target networks.
 fn critic_loss(agent: &Ddpg<f64>, target: &Ddpg<f64>, b: &Batch<f64>, w: &[f64]) -> f64 {
@@ -59,14 +24,6 @@ fn actor_loss(agent: &Ddpg<f64>, b: &Batch<f64>) -> f64 {
     -cb.q().iter().sum::<f64>() / n as f64
 }
 
-fn assert_close(what: &str, i: usize, analytic: f64, numeric: f64) {
-    let tol = 1e-6 * (1.0 + analytic.abs().max(numeric.abs()));
-    assert!(
-        (analytic - numeric).abs() <= tol,
-        "{what}[{i}]: analytic {analytic:e} vs finite difference {numeric:e}"
-    );
-}
-
 fn check_update_gradients(cfg: AgentConfig, seed: u64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut agent = Ddpg::<f64>::new(cfg.clone(), &mut rng);
@@ -76,7 +33,7 @@ fn check_update_gradients(cfg: AgentConfig, seed: u64) {
         .collect();
     let reference = agent.clone();
     // lr = 0: the update leaves the parameters (and, with targets equal to them, the targets) as they were.
-    agent.update(&batch, Some(&weights));
+    agent.update(&batch, Some(&weights), CriticLoss::Squared, &mut no_noise());
     let (actor_grads, critic_grads) = {
         let (a, c) = agent.gradients();
         (a.to_vec(), c.to_vec())
@@ -211,7 +168,10 @@ fn twin_critics_learn_from_the_smaller_target_with_exact_gradients() {
         "the twin never lowered a target; the test would not see it"
     );
 
-    let td: Vec<f64> = agent.update(&batch, Some(&weights)).td_errors.to_vec();
+    let td: Vec<f64> = agent
+        .update(&batch, Some(&weights), CriticLoss::Squared, &mut no_noise())
+        .td_errors
+        .to_vec();
     let (critic, p) = reference.critic();
     let mut cb = critic.buffers::<f64>(batch.len());
     critic.forward(p, &batch.states, &batch.actions, &mut cb);

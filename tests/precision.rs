@@ -4,32 +4,13 @@
 
 mod common;
 
+use common::tiny::Tiny;
+
 use std::path::{Path, PathBuf};
 
-const SPEC: &str = r#"
-[experiment]
-name = "tiny"
-seeds = 1
-[grid]
-algorithm = ["aerdpg"]
-"env.p" = [0.25]
-[env]
-steps_per_episode = 100
-[agent]
-actor_hidden = [64, 64]
-critic_state_hidden = [64]
-critic_action_hidden = [64]
-critic_joint_hidden = [64]
-batch_size = 32
-[replay]
-capacity = 1000
-[train]
-episodes = 30
-trajectory_every = 10
-[eval]
-episodes = 3
-p = [0.0, 0.5]
-"#;
+fn tiny() -> String {
+    Tiny::default().toml()
+}
 
 /// SHA-256 of this spec's f32 run files, made by the code before `agent.precision` existed
 /// (commit 7a2f4a06f2ee) on this machine kind (AVX-512: matrixmultiply picks its kernel by
@@ -137,7 +118,7 @@ fn the_f32_path_computes_what_it_computed_before_bf16() {
         );
         return;
     }
-    assert_run_files(SPEC, &F32_BEFORE, "the pre-bf16 code");
+    assert_run_files(&tiny(), &F32_BEFORE, "the pre-bf16 code");
 }
 
 #[test]
@@ -148,13 +129,13 @@ fn the_bf16_path_computes_what_it_computed_for_the_precision_study() {
         );
         return;
     }
-    let spec = SPEC.replace("batch_size = 32", "batch_size = 32\nprecision = \"bf16\"");
+    let spec = tiny().replace("batch_size = 32", "batch_size = 32\nprecision = \"bf16\"");
     assert_run_files(&spec, &BF16_STUDY, "the precision study's code");
 }
 
 #[test]
 fn a_bf16_run_is_the_same_bytes_on_amx_and_the_fallback_and_for_any_worker_count() {
-    let spec = SPEC
+    let spec = tiny()
         .replace("batch_size = 32", "batch_size = 32\nprecision = \"bf16\"")
         .replace("seeds = 1", "seeds = 2");
     let dir = tempfile::tempdir().unwrap();
@@ -175,7 +156,7 @@ fn a_bf16_run_is_the_same_bytes_on_amx_and_the_fallback_and_for_any_worker_count
         assert!(done.contains("\"bf16_gemm\": \"portable\""), "{done}");
     }
     // And bf16 is not f32: the rounding changes the trajectory.
-    let f32 = runs(&sweep(SPEC, &dir.path().join("f32"), "1", false)).remove(0);
+    let f32 = runs(&sweep(&tiny(), &dir.path().join("f32"), "1", false)).remove(0);
     assert!(
         std::fs::read(f32.join("actor.f32")).unwrap()
             != std::fs::read(a[0].join("actor.f32")).unwrap()

@@ -1,8 +1,9 @@
 //! Samplers against their exact probabilities (chi-square goodness of fit), importance
 //! weights against the formula, and priorities through FIFO wrap-around.
 
+use auvtrack::agent::CriticLoss;
 use auvtrack::replay::{
-    Adaptive, AlphaSchedule, Prioritized, ReplayBuffer, ReplayConfig, Sampler, ScheduleShape,
+    Adaptive, AlphaSchedule, Lap, Prioritized, ReplayBuffer, ReplayConfig, Sampler, ScheduleShape,
     Uniform,
 };
 use rand::SeedableRng;
@@ -111,6 +112,73 @@ fn per_follows_priorities_at_alpha_0_6() {
         assert!((s.probability(i) - p).abs() < 1e-9);
     }
     assert_fits("PER alpha 0.6", &counts(&mut s, 2), &probs);
+}
+
+/// LAP's law max(|delta_i|, m)^0.4 / sum, computed from TD alone.
+fn lap_law(m: f64) -> Vec<f64> {
+    let w: Vec<f64> = TD.iter().map(|&d| (d as f64).max(m).powf(0.4)).collect();
+    let total: f64 = w.iter().sum();
+    w.iter().map(|v| v / total).collect()
+}
+
+#[test]
+fn lap_follows_floored_priorities_without_weights_and_asks_for_its_huber_loss() {
+    // m = 0.15 floors the four smallest |delta| (0.001 to 0.1) to one priority.
+    let c = ReplayConfig {
+        capacity: L,
+        lap_min_priority: 0.15,
+        ..ReplayConfig::default()
+    };
+    let mut s = Lap::new(&c);
+    prime(&mut s);
+    let probs = lap_law(0.15);
+    for (i, p) in probs.iter().enumerate() {
+        assert!((s.probability(i) - p).abs() < 1e-12, "slot {i}");
+    }
+    assert_eq!(probs[0], probs[3]);
+    assert_fits("LAP m 0.15", &counts(&mut s, 11), &probs);
+    assert!(!s.weighted());
+    assert_eq!(s.loss(), CriticLoss::Huber { threshold: 0.15 });
+    assert_eq!(Uniform::new().loss(), CriticLoss::Squared);
+
+    // A floor above every |delta| is uniform replay (and the chi-square test would see
+    // LAP's law there if it were not).
+    let c = ReplayConfig {
+        lap_min_priority: 5.0,
+        ..c
+    };
+    let mut s = Lap::new(&c);
+    prime(&mut s);
+    assert_fits("LAP m 5", &counts(&mut s, 12), &[1.0 / L as f64; L]);
+    let mut s = Lap::new(&ReplayConfig {
+        lap_min_priority: 0.15,
+        ..c
+    });
+    prime(&mut s);
+    let uniform = [1.0 / L as f64; L];
+    assert!(chi_square(&counts(&mut s, 13), &uniform) > 1000.0);
+}
+
+#[test]
+fn lap_gives_a_new_slot_the_largest_priority_so_far_starting_at_m() {
+    let c = ReplayConfig {
+        capacity: 4,
+        lap_min_priority: 0.1,
+        ..ReplayConfig::default()
+    };
+    let mut s = Lap::new(&c);
+    s.on_insert(0, 1);
+    s.on_insert(1, 2);
+    assert!((s.probability(0) - 0.5).abs() < 1e-15);
+    s.update_priorities(&[0, 1], &[0.02, -0.9]);
+    s.on_insert(2, 3);
+    // Slot 2 enters at max(0.9, m) = 0.9, as slot 1 holds; slot 0 at the floor 0.1.
+    let (p0, p1, p2) = (s.probability(0), s.probability(1), s.probability(2));
+    assert!((p1 - p2).abs() < 1e-15);
+    assert!(
+        (p1 / p0 - (0.9f32 as f64 / 0.1).powf(0.4)).abs() < 1e-12,
+        "{p1} / {p0}"
+    );
 }
 
 /// The exact AERDPG probability mu p_i^alpha / sum + (1 - mu) / L, mu = 1/(1 + L b).

@@ -8,42 +8,32 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::bin;
+use common::tiny::Tiny;
 use polars::prelude::*;
 
 /// Two values of an extra grid axis (agent.tau) x two variants x 2 seeds: 4 cells of 2 runs.
-const SPEC: &str = r#"
-[experiment]
-name = "cells"
-seeds = 2
-[grid]
-algorithm = ["ddpg"]
-"env.p" = [0.0]
-"agent.tau" = [0.01, 0.05]
-[env]
-steps_per_episode = 50
-[agent]
-actor_hidden = [16, 16]
-critic_state_hidden = [16]
-critic_action_hidden = [16]
-critic_joint_hidden = [16]
-batch_size = 16
-[replay]
-capacity = 500
-[train]
-episodes = 16
-trajectory_every = 0
-[eval]
-episodes = 2
-p = [0.0]
-[[variant]]
-name = "plain"
-[[variant]]
-name = "noisy"
-"agent.exploration_std" = 0.3
-"#;
+fn cells() -> String {
+    Tiny {
+        name: "cells",
+        seeds: 2,
+        algorithms: &["ddpg"],
+        p: &[0.0],
+        grid: "\"agent.tau\" = [0.01, 0.05]\n",
+        steps: 50,
+        width: 16,
+        batch: 16,
+        capacity: 500,
+        episodes: 16,
+        trajectory_every: Some(0),
+        eval_episodes: 2,
+        eval_p: &[0.0],
+        tail: "[[variant]]\nname = \"plain\"\n[[variant]]\nname = \"noisy\"\n\"agent.exploration_std\" = 0.3\n",
+        ..Tiny::default()
+    }.toml()
+}
 
 fn sweep(dir: &Path) -> PathBuf {
-    let exp = run_spec(dir, SPEC, "cells");
+    let exp = run_spec(dir, &cells(), "cells");
     let out = report(&exp, &[]);
     assert!(
         out.status.success(),
@@ -270,7 +260,7 @@ fn each_setting_is_compared_with_the_reference_setting() {
 #[test]
 fn the_comparison_with_the_reference_is_also_averaged_over_p() {
     let dir = tempfile::tempdir().unwrap();
-    let two_p = SPEC
+    let two_p = cells()
         .replace("name = \"cells\"", "name = \"two-p\"")
         .replace("\"agent.tau\" = [0.01, 0.05]\n", "")
         .replace("\"env.p\" = [0.0]", "\"env.p\" = [0.0, 0.5]");

@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::tiny::Tiny;
+
 use auvtrack::config::Config;
 use auvtrack::env::{EnvConfig, Pd, RewardReading, Start, TermForm};
 use auvtrack::record::load_actor;
@@ -10,41 +12,24 @@ use auvtrack::report::controllers::eval_episodes;
 use auvtrack::report::runs::discover;
 use auvtrack::train::{evaluate, EvalOptions};
 
-const SPEC: &str = r#"
-[experiment]
-name = "tiny"
-seeds = 1
-[grid]
-algorithm = ["aerdpg"]
-"env.p" = [0.0]
-[env]
-steps_per_episode = 50
-[agent]
-actor_hidden = [16, 16]
-critic_state_hidden = [16]
-critic_action_hidden = [16]
-critic_joint_hidden = [16]
-batch_size = 16
-[replay]
-capacity = 200
-[train]
-episodes = 6
-trajectory_every = 0
-[eval]
-episodes = 3
-p = [0.0]
-
-[[variant]]
-name = "spec"
-
-[[variant]]
-name = "speed-squared"
-env.reward.speed = "squared"
-"#;
+fn tiny() -> String {
+    Tiny {
+        p: &[0.0],
+        steps: 50,
+        width: 16,
+        batch: 16,
+        capacity: 200,
+        episodes: 6,
+        trajectory_every: Some(0),
+        eval_p: &[0.0],
+        tail: "[[variant]]\nname = \"spec\"\n[[variant]]\nname = \"speed-squared\"\nenv.reward.speed = \"squared\"\n",
+        ..Tiny::default()
+    }.toml()
+}
 
 #[test]
 fn the_evaluation_evaluates_the_actor_under_the_spec_reward_too() {
-    let (dir, spec) = common::spec_file(SPEC);
+    let (dir, spec) = common::spec_file(&tiny());
     let results = dir.path().join("results");
     common::run_ok(&spec, &results, "1");
     let runs = discover(&results.join("tiny")).unwrap();

@@ -3,35 +3,28 @@
 
 mod common;
 
+use common::tiny::Tiny;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const SPEC: &str = r#"
-[experiment]
-name = "tiny"
-seeds = 2
-[grid]
-algorithm = ["ddpg", "per-ddpg", "aerdpg"]
-"env.p" = [0.0, 0.5]
-[env]
-steps_per_episode = 100
-[agent]
-actor_hidden = [16, 16]
-critic_state_hidden = [16]
-critic_action_hidden = [16]
-critic_joint_hidden = [16]
-batch_size = 16
-[replay]
-capacity = 2000
-[train]
-episodes = 15
-learning_starts = 100
-trajectory_every = 5
-[eval]
-episodes = 2
-p = [0.0, 0.5]
-"#;
+fn tiny() -> String {
+    Tiny {
+        seeds: 2,
+        algorithms: &["ddpg", "per-ddpg", "aerdpg"],
+        p: &[0.0, 0.5],
+        width: 16,
+        batch: 16,
+        capacity: 2000,
+        episodes: 15,
+        learning_starts: Some(100),
+        trajectory_every: Some(5),
+        eval_episodes: 2,
+        ..Tiny::default()
+    }
+    .toml()
+}
 
 /// Every file of a sealed run: each depends only on the config (and the code).
 const DETERMINISTIC: [&str; 7] = [
@@ -107,7 +100,7 @@ fn assert_same_results(a: &Path, b: &Path) {
 
 #[test]
 fn results_are_byte_identical_with_one_or_two_workers() {
-    let (dir, spec) = tiny_spec(SPEC);
+    let (dir, spec) = tiny_spec(&tiny());
     let (one, two) = (dir.path().join("one"), dir.path().join("two"));
     sweep(&spec, &one, 1);
     sweep(&spec, &two, 2);
@@ -123,7 +116,7 @@ fn results_are_byte_identical_with_one_or_two_workers() {
 
 #[test]
 fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
-    let (dir, spec) = tiny_spec(SPEC);
+    let (dir, spec) = tiny_spec(&tiny());
     let (clean, killed) = (dir.path().join("clean"), dir.path().join("killed"));
     sweep(&spec, &clean, 2);
 
@@ -181,7 +174,7 @@ fn kill_9_mid_sweep_then_rerun_equals_an_uninterrupted_sweep() {
 #[test]
 fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
     // A huge critic learning rate makes one cell's losses overflow to inf/NaN.
-    let diverging = SPEC.replace("seeds = 2", "seeds = 1")
+    let diverging = tiny().replace("seeds = 2", "seeds = 1")
         + "\n[[variant]]\nname = \"sane\"\n[[variant]]\nname = \"wild\"\n\"agent.critic_optimizer.lr\" = 1e30\n";
     let (dir, spec) = tiny_spec(&diverging);
     let results = dir.path().join("r");
@@ -250,7 +243,7 @@ fn a_diverging_run_is_marked_failed_and_the_others_go_on() {
 
 #[test]
 fn two_processes_on_one_results_directory_run_every_run_exactly_once() {
-    let (dir, spec) = tiny_spec(SPEC);
+    let (dir, spec) = tiny_spec(&tiny());
     let results = dir.path().join("shared");
     let (a, b) = (
         spawn_sweep(&spec, &results, "1", Stdio::piped()),

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::agent::AgentConfig;
+use crate::agent::{AgentConfig, Learner, LEARNER_KEY};
 use crate::env::{EnvConfig, Pd};
 use crate::replay::{Algorithm, ReplayConfig};
 
@@ -87,6 +87,12 @@ const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("agent", "twin_critics", || Value::Bool(false)),
     ("train", "relabel_kappa", || Value::Bool(false)),
     ("agent", "precision", || Value::from("f32")),
+    ("agent", "target_noise", || Value::from(0.0)),
+    ("agent", "target_noise_clip", || Value::from(0.5)),
+    ("agent", "policy_delay", || Value::from(1)),
+    ("agent", "twin_td_error", || Value::from("first")),
+    ("replay", "lap_alpha", || Value::from(0.4)),
+    ("replay", "lap_min_priority", || Value::from(0.01)),
     (
         "env",
         "reward",
@@ -280,7 +286,7 @@ impl Config {
     /// failed call leaves the config as it was.
     pub fn set_all(&mut self, settings: &[(String, Value)]) -> Result<(), ConfigError> {
         let mut tree = self.to_value();
-        for (key, value) in settings {
+        for (key, value) in learners_first(settings, |(k, _)| k) {
             set_in(&mut tree, key, value.clone())?;
         }
         let cfg: Config = serde_json::from_value(tree).map_err(|e| {
@@ -350,6 +356,16 @@ impl Config {
     }
 }
 
+/// `items` (settings, by `key_of`) with those naming a learner first, the rest in their order:
+/// a learner's keys are a base that the other settings beside it refine, whatever the order
+/// they were written in.
+pub fn learners_first<T>(items: &[T], key_of: impl Fn(&T) -> &str) -> Vec<&T> {
+    let (mut first, rest): (Vec<&T>, Vec<&T>) =
+        items.iter().partition(|s| key_of(s) == LEARNER_KEY);
+    first.extend(rest);
+    first
+}
+
 /// `Ok` if `ok`, else an error naming `key` and what is allowed.
 pub(crate) fn check(ok: bool, key: &str, allowed: &str) -> Result<(), ConfigError> {
     if ok {
@@ -392,8 +408,16 @@ impl EvalConfig {
     }
 }
 
-/// Sets `key` in the JSON tree, refusing unknown keys and values of another kind.
+/// Sets `key` in the JSON tree, refusing unknown keys and values of another kind. The key
+/// [`LEARNER_KEY`] sets every key of the named [`Learner`].
 pub fn set_in(tree: &mut Value, key: &str, value: Value) -> Result<(), ConfigError> {
+    if key == LEARNER_KEY {
+        let learner = Learner::from_setting(&value).map_err(|m| ConfigError::new(key, m))?;
+        for (k, v) in learner.settings() {
+            set_in(tree, &k, v)?;
+        }
+        return Ok(());
+    }
     let mut node = tree;
     let parts: Vec<&str> = key.split('.').collect();
     for (depth, part) in parts.iter().enumerate() {
@@ -526,6 +550,7 @@ mod tests {
                 "bf16",
                 "norm",
                 "squared",
+                "larger",
             ]
             .into_iter()
             .filter(|o| o != s)

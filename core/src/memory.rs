@@ -55,13 +55,13 @@ pub fn parts(cfg: &Config) -> [Part; 4] {
     if cfg.train.relabel_kappa {
         replay += cap * 3 * 8;
     }
-    // The sum tree (2 x the next power of two of f64) and AERDPG's raw priorities and their
-    // powers (f64 each).
-    let tree = 2 * cap.max(1).next_power_of_two() * 8;
+    // The sum tree (2 x the next power of two of f64) and the raw priorities (f64 each),
+    // with AERDPG's powers of them when alpha changes.
+    let priorities = 2 * cap.max(1).next_power_of_two() * 8 + cap * 8;
     replay += match cfg.algorithm {
         Algorithm::Ddpg => 0,
-        Algorithm::PerDdpg => tree,
-        Algorithm::Aerdpg => tree + 2 * cap * 8,
+        Algorithm::PerDdpg | Algorithm::Lap => priorities,
+        Algorithm::Aerdpg => priorities + cap * 8,
     };
     // The checkpoint serialises the whole training state once more.
     let replay = 2 * replay;

@@ -20,6 +20,8 @@ pub enum Stream {
     Environment = 4,
     /// Evaluation episodes.
     Evaluation = 5,
+    /// The learner's target-action noise (TD3's target policy smoothing).
+    TargetNoise = 6,
 }
 
 /// The generator of `stream` for run seed `seed`.

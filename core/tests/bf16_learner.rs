@@ -7,7 +7,7 @@
 //! layer and two actor layers. A norm-relative error below 2 % is what bf16 allows; f32 on the
 //! same update must be far tighter (1e-4), which shows the test can tell the two apart.
 
-use auvtrack_core::agent::{AgentConfig, Batch, Ddpg};
+use auvtrack_core::agent::{AgentConfig, Batch, CriticLoss, Ddpg};
 use auvtrack_core::nn::{AdamConfig, Precision};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -66,11 +66,21 @@ fn errors(precision: Precision) -> (f64, f64) {
     let cfg = config();
     let (b32, b64) = batch(cfg.batch_size);
     let mut reference = Ddpg::<f64>::new(cfg.clone(), &mut ChaCha8Rng::seed_from_u64(1));
-    reference.update(&b64, None);
+    reference.update(
+        &b64,
+        None,
+        CriticLoss::Squared,
+        &mut ChaCha8Rng::seed_from_u64(0),
+    );
     let mut learner = Ddpg::<f32>::new(cfg, &mut ChaCha8Rng::seed_from_u64(1));
     {
         let _mode = precision.enable();
-        learner.update(&b32, None);
+        learner.update(
+            &b32,
+            None,
+            CriticLoss::Squared,
+            &mut ChaCha8Rng::seed_from_u64(0),
+        );
     }
     let (ga, gc) = learner.gradients();
     let (ra, rc) = reference.gradients();
@@ -116,12 +126,22 @@ fn packed_weights_refreshed_by_adam_equal_fresh_packs_and_serve_every_large_prod
         let mut fresh = Ddpg::<f32>::new(cfg, &mut ChaCha8Rng::seed_from_u64(3));
         for _ in 0..5 {
             let before = auvtrack_core::nn::products_using_packs();
-            kept.update(&b32, None);
+            kept.update(
+                &b32,
+                None,
+                CriticLoss::Squared,
+                &mut ChaCha8Rng::seed_from_u64(0),
+            );
             let used = auvtrack_core::nn::products_using_packs() - before;
             assert_eq!(used, if twin { 12 + 6 } else { 12 }, "twin {twin}");
             // params_mut drops the packs: the next update packs every matrix afresh.
             fresh.params_mut();
-            fresh.update(&b32, None);
+            fresh.update(
+                &b32,
+                None,
+                CriticLoss::Squared,
+                &mut ChaCha8Rng::seed_from_u64(0),
+            );
         }
         let bits = |a: &Ddpg<f32>| {
             let (actor, critic) = (a.actor().params.clone(), a.critic().1.to_vec());

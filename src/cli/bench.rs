@@ -112,12 +112,14 @@ pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, 
     let _fp = FlushDenormals::enable();
     let _precision = cfg.agent.precision.enable();
     let (mut agent, batch) = learner(cfg);
+    let loss = cfg.algorithm.sampler(&cfg.replay, 1).loss();
+    let mut noise = stream(cfg.seed, Stream::TargetNoise);
     for _ in 0..500 {
-        black_box(agent.update(&batch, None).critic_loss);
+        black_box(agent.update(&batch, None, loss, &mut noise).critic_loss);
     }
     let (secs, all) = median_secs(reps, || {
         for _ in 0..updates {
-            black_box(agent.update(&batch, None).critic_loss);
+            black_box(agent.update(&batch, None, loss, &mut noise).critic_loss);
         }
     });
     (

@@ -40,7 +40,7 @@ pub(crate) fn parse_algorithm(s: &str) -> Result<Algorithm, String> {
     Algorithm::ALL
         .into_iter()
         .find(|a| a.name() == s)
-        .ok_or_else(|| format!("unknown algorithm `{s}`; allowed: ddpg, per-ddpg, aerdpg"))
+        .ok_or_else(|| format!("unknown algorithm `{s}`; allowed: {}", Algorithm::allowed()))
 }
 
 /// Prints each episode and keeps the curve for the summary.

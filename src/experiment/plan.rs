@@ -4,7 +4,7 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 
 use super::spec::{Setting, Spec, SpecError};
-use crate::config::{set_in, Config};
+use crate::config::{learners_first, set_in, Config};
 
 /// One run of an experiment: its resolved config and where it came from.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,11 +89,16 @@ pub fn expand(spec: &Spec) -> Result<Vec<PlannedRun>, SpecError> {
     let mut runs: Vec<PlannedRun> = Vec::new();
     for variant in &variants {
         for cell in &cells {
-            let chosen: Vec<&Setting> = spec
+            // Each file's settings, then the variant's, then the cell's; within each, a named
+            // learner first (its keys are the base the others refine).
+            let cell: Vec<Setting> = cell.iter().map(|&s| s.clone()).collect();
+            let levels = spec
                 .settings
-                .iter()
-                .chain(variant.iter().flat_map(|v| v.settings.iter()))
-                .chain(cell.iter().copied())
+                .chunk_by(|a, b| a.at.file == b.at.file)
+                .chain(variant.map(|v| &v.settings[..]))
+                .chain(std::iter::once(&cell[..]));
+            let chosen: Vec<&Setting> = levels
+                .flat_map(|l| learners_first(l, |s: &Setting| &s.key))
                 .collect();
             let mut tree = Config::default().to_value();
             for s in &chosen {

@@ -6,6 +6,7 @@ use std::cmp::Ordering;
 use serde_json::Value;
 
 use super::runs::RunInfo;
+use crate::agent::Learner;
 use crate::replay::Algorithm;
 
 /// One grid value, ordered numerically when it is a number.
@@ -135,6 +136,9 @@ pub struct CellKey {
     algorithm: usize,
     /// p, ordered.
     pub p: AxisValue,
+    /// The cell's runs learn with TD3's mechanics (`agent.learner = "td3"`): the algorithm
+    /// names only their sampler.
+    td3: bool,
 }
 
 impl CellKey {
@@ -145,7 +149,18 @@ impl CellKey {
             setting: Setting::of(r),
             algorithm: Algorithm::ALL.iter().position(|a| *a == c.algorithm)?,
             p: AxisValue::Number(c.env.p),
+            td3: Learner::is_td3(&c.agent),
         })
+    }
+
+    /// The algorithm's name in tables: the paper's (`PER DDPG`), or for a TD3 cell the
+    /// learner and the sampler (`TD3 + PER`).
+    pub fn algorithm_label(&self) -> String {
+        if self.td3 {
+            format!("TD3 + {}", self.algorithm().sampler_label())
+        } else {
+            self.algorithm().label().to_string()
+        }
     }
 
     /// The algorithm.
@@ -157,9 +172,9 @@ impl CellKey {
     pub fn label(&self) -> String {
         let setting = self.setting.label();
         if setting.is_empty() {
-            self.algorithm().label().to_string()
+            self.algorithm_label()
         } else {
-            format!("{} {setting}", self.algorithm().label())
+            format!("{} {setting}", self.algorithm_label())
         }
     }
 }
@@ -317,8 +332,11 @@ impl CellColumns {
     fn values(&self, key: &CellKey, p: Option<f64>, label: bool, variant: bool) -> Vec<String> {
         let mut v: Vec<String> = Vec::new();
         if self.algorithm {
-            let a = key.algorithm();
-            v.push(if label { a.label() } else { a.name() }.to_string());
+            v.push(if label {
+                key.algorithm_label()
+            } else {
+                key.algorithm().name().to_string()
+            });
         }
         if self.p {
             v.extend(p.map(|p| p.to_string()));

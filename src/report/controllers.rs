@@ -242,9 +242,9 @@ fn rows(
     }
 }
 
-/// The paper's rows for the algorithms of `groups`, once each.
+/// The algorithms of `groups` that the paper ran, once each, for its rows.
 fn paper_algorithms(groups: &[Group]) -> Vec<Algorithm> {
-    Algorithm::ALL
+    Algorithm::PAPER
         .into_iter()
         .filter(|a| groups.iter().any(|g| g.algorithm == Some(*a)))
         .collect()
@@ -319,7 +319,7 @@ pub fn report(
         }
         rows(&mut t, &static_groups, &metrics, cfg, &mut rng, &[]);
         for algo in paper_algorithms(&static_groups) {
-            let v = paper::table3(algo);
+            let v = paper::table3(algo).expect("a paper algorithm");
             let mut pretty: Vec<String> = std::iter::once(format!("{} (paper)", algo.label()))
                 .chain(v.iter().map(|x| format!("{x:.4}")))
                 .collect();
@@ -392,7 +392,7 @@ pub fn report(
         );
         if eval_p == 0.25 {
             for algo in paper_algorithms(&groups) {
-                let v = paper::table4(algo);
+                let v = paper::table4(algo).expect("a paper algorithm");
                 let name = format!("{} (paper)", algo.label());
                 t.pretty.push(
                     [name.clone(), "0.25".into(), "0.25".into()]

@@ -54,6 +54,7 @@ pub fn color(a: Algorithm) -> RGBColor {
         Algorithm::Ddpg => RGBColor(31, 119, 180),
         Algorithm::PerDdpg => RGBColor(214, 39, 40),
         Algorithm::Aerdpg => RGBColor(44, 160, 44),
+        Algorithm::Lap => RGBColor(148, 103, 189),
     }
 }
 

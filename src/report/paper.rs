@@ -2,50 +2,56 @@
 
 use crate::replay::Algorithm;
 
-/// Table 2: (average reward, reward variance, episodes to -40) per algorithm and p.
+/// Table 2: (average reward, reward variance, episodes to -40) per algorithm and p (None
+/// where the paper has no such cell).
 pub fn table2(algorithm: Algorithm, p: f64) -> Option<(f64, f64, f64)> {
     let row = |d: (f64, f64, f64), per: (f64, f64, f64), a: (f64, f64, f64)| match algorithm {
-        Algorithm::Ddpg => d,
-        Algorithm::PerDdpg => per,
-        Algorithm::Aerdpg => a,
+        Algorithm::Ddpg => Some(d),
+        Algorithm::PerDdpg => Some(per),
+        Algorithm::Aerdpg => Some(a),
+        Algorithm::Lap => None,
     };
     if p == 0.0 {
-        Some(row(
+        row(
             (-18.4416, 41.3573, 732.0),
             (-18.7932, 65.8884, 627.0),
             (-16.2437, 30.8670, 647.0),
-        ))
+        )
     } else if p == 0.25 {
-        Some(row(
+        row(
             (-36.6492, 63.3247, 1021.0),
             (-32.6332, 72.3156, 838.0),
             (-34.7070, 53.2815, 894.0),
-        ))
+        )
     } else if p == 0.5 {
-        Some(row(
+        row(
             (-36.3298, 42.4152, 1032.0),
             (-34.1015, 89.9896, 676.0),
             (-30.8198, 70.1450, 663.0),
-        ))
+        )
     } else {
         None
     }
 }
 
-/// Table 3 (static target): settling time y, steady-state error y, overshoot y, then z.
-pub fn table3(algorithm: Algorithm) -> [f64; 6] {
+/// Table 3 (static target): settling time y, steady-state error y, overshoot y, then z
+/// (None for an algorithm the paper does not run).
+pub fn table3(algorithm: Algorithm) -> Option<[f64; 6]> {
     match algorithm {
-        Algorithm::Ddpg => [2.9840, 0.0017, 0.0080, 2.6433, 0.0015, 0.0105],
-        Algorithm::PerDdpg => [2.9445, 0.0045, 0.0171, 2.7214, 0.0019, 0.0140],
-        Algorithm::Aerdpg => [2.7473, 0.0026, 0.0082, 2.6189, 0.0016, 0.0094],
+        Algorithm::Ddpg => Some([2.9840, 0.0017, 0.0080, 2.6433, 0.0015, 0.0105]),
+        Algorithm::PerDdpg => Some([2.9445, 0.0045, 0.0171, 2.7214, 0.0019, 0.0140]),
+        Algorithm::Aerdpg => Some([2.7473, 0.0026, 0.0082, 2.6189, 0.0016, 0.0094]),
+        Algorithm::Lap => None,
     }
 }
 
-/// Table 4 (dynamic target, p = 0.25): mean |y|, msd y, mean |z|, msd z.
-pub fn table4(algorithm: Algorithm) -> [f64; 4] {
+/// Table 4 (dynamic target, p = 0.25): mean |y|, msd y, mean |z|, msd z (None for an
+/// algorithm the paper does not run).
+pub fn table4(algorithm: Algorithm) -> Option<[f64; 4]> {
     match algorithm {
-        Algorithm::Ddpg => [0.0415, 0.0013, 0.1282, 0.0015],
-        Algorithm::PerDdpg => [0.0792, 0.0027, 0.1415, 0.0026],
-        Algorithm::Aerdpg => [0.0399, 0.0012, 0.1349, 0.0020],
+        Algorithm::Ddpg => Some([0.0415, 0.0013, 0.1282, 0.0015]),
+        Algorithm::PerDdpg => Some([0.0792, 0.0027, 0.1415, 0.0026]),
+        Algorithm::Aerdpg => Some([0.0399, 0.0012, 0.1349, 0.0020]),
+        Algorithm::Lap => None,
     }
 }

@@ -2,6 +2,9 @@
 //! directory, a sweep run, and the run directories of an experiment.
 #![allow(dead_code)] // each test crate uses its own part
 
+pub mod learner;
+pub mod tiny;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

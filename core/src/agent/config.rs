@@ -35,9 +35,31 @@ pub struct AgentConfig {
     /// Clipped double Q-learning (TD3's twin critics): a second critic, and TD targets from
     /// the smaller target value. Not the paper's learner; off by default.
     pub twin_critics: bool,
+    /// Std of the Gaussian noise added to the target action in the TD target (TD3's target
+    /// policy smoothing), normalised units; 0: none (DDPG).
+    pub target_noise: f64,
+    /// The target-action noise is clipped to +-this before it is added.
+    pub target_noise_clip: f64,
+    /// The actor and every target network are updated on every N-th critic update (TD3's
+    /// delayed policy updates: 2); 1: on every update (DDPG).
+    pub policy_delay: usize,
+    /// Which TD error a twin-critic learner gives the replay for its priorities and its
+    /// mean |delta|: the first critic's, or per sample the larger in magnitude of the two
+    /// (the PER and LAP learners of Fujimoto et al. 2020).
+    pub twin_td_error: TwinTdError,
     /// The large matrix products in f32 (the reference) or with bf16 inputs and f32
     /// accumulation (AMX where the CPU has it, else a bit-exact fallback).
     pub precision: crate::nn::Precision,
+}
+
+/// Which critic's TD error a learner with twin critics reports, per sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TwinTdError {
+    /// The first critic's delta (the one the actor follows).
+    First,
+    /// delta of the critic with the larger |delta|.
+    Larger,
 }
 
 impl AgentConfig {
@@ -75,6 +97,21 @@ impl AgentConfig {
             (0.0..=1.0).contains(&self.tau),
             "agent.tau",
             "allowed: [0, 1]",
+        )?;
+        check(
+            self.target_noise >= 0.0,
+            "agent.target_noise",
+            "must be >= 0 (0: no target policy smoothing)",
+        )?;
+        check(
+            self.target_noise_clip >= 0.0,
+            "agent.target_noise_clip",
+            "must be >= 0",
+        )?;
+        check(
+            self.policy_delay >= 1,
+            "agent.policy_delay",
+            "must be at least 1 (1: the actor learns on every update)",
         )?;
         check(
             self.exploration_std >= 0.0,
@@ -117,6 +154,10 @@ impl Default for AgentConfig {
             reward_scale: 0.01,
             output_init_limit: 3e-3,
             twin_critics: false,
+            target_noise: 0.0,
+            target_noise_clip: 0.5,
+            policy_delay: 1,
+            twin_td_error: TwinTdError::First,
             precision: crate::nn::Precision::F32,
         }
     }

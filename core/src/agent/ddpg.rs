@@ -5,7 +5,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::packed::{adam_step, enter, soft_update, NetPacks, Which};
-use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers};
+use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers, CriticLoss, TwinTdError};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
 use crate::nn::{Adam, AlignedVec, Mlp, MlpBuffers, Real};
 
@@ -47,12 +47,14 @@ impl<T: Real> Batch<T> {
 /// What one update reports.
 #[derive(Debug)]
 pub struct UpdateOutcome<'a, T> {
-    /// delta_i = y_i - Q(s_i, a_i) before the update, per sample (scaled reward units).
+    /// delta_i = y_i - Q(s_i, a_i) before the update, per sample (scaled reward units); with
+    /// twin critics the one `agent.twin_td_error` names.
     pub td_errors: &'a [T],
-    /// The (weighted) mean squared TD error the critic descended.
+    /// The (weighted) mean loss of the first critic's TD errors that it descended.
     pub critic_loss: f64,
-    /// Mean Q(s, mu(s)) the actor ascended.
-    pub actor_q: f64,
+    /// Mean Q(s, mu(s)) the actor ascended; None on an update that left the actor alone
+    /// (`agent.policy_delay`).
+    pub actor_q: Option<f64>,
 }
 
 /// Actor, critic, their targets and optimisers, and every buffer an update needs.
@@ -72,6 +74,10 @@ pub struct Ddpg<T: Real = f32> {
     critic_buf: CriticBuffers<T>,
     td: Vec<T>,
     dq_da: AlignedVec<T>,
+    /// a' of the TD target: mu'(s'), smoothed with clipped noise by `agent.target_noise`.
+    next_actions: Vec<T>,
+    /// Critic updates made, for `agent.policy_delay`.
+    critic_updates: u64,
 }
 
 /// One critic's parameters with their target copy, gradients and optimiser (the layers are
@@ -109,6 +115,7 @@ struct LearnerState<T> {
     actor_opt: Adam<T>,
     q: CriticWeights<T>,
     twin: Option<CriticWeights<T>>,
+    critic_updates: u64,
 }
 
 impl<T: Real + Serialize> Serialize for Ddpg<T> {
@@ -121,6 +128,7 @@ impl<T: Real + Serialize> Serialize for Ddpg<T> {
             actor_opt: self.actor_opt.clone(),
             q: self.q.clone(),
             twin: self.twin.as_ref().map(|t| t.q.clone()),
+            critic_updates: self.critic_updates,
         }
         .serialize(serializer)
     }
@@ -156,6 +164,7 @@ impl<'de, T: Real + Deserialize<'de>> Deserialize<'de> for Ddpg<T> {
         agent.actor_grads = s.actor_grads;
         agent.actor_opt = s.actor_opt;
         agent.q = s.q;
+        agent.critic_updates = s.critic_updates;
         agent.twin = s.twin.map(|q| TwinCritic {
             q,
             td: vec![T::zero(); b],
@@ -176,14 +185,15 @@ impl<T: Real> CriticWeights<T> {
         }
     }
 
-    /// One descent step on mean w (y - Q(s, a))^2. `td` holds y on entry and the TD errors
-    /// y - Q(s, a) on return; the result is sum w delta^2.
+    /// One descent step on mean w loss(y - Q(s, a)). `td` holds y on entry and the TD errors
+    /// y - Q(s, a) on return; the result is sum w loss(delta).
     fn regress(
         &mut self,
         critic: &Critic,
         buf: &mut CriticBuffers<T>,
         batch: &Batch<T>,
         weights: Option<&[T]>,
+        loss_of: CriticLoss,
         td: &mut [T],
     ) -> f64 {
         let mut loss = 0.0;
@@ -191,11 +201,12 @@ impl<T: Real> CriticWeights<T> {
             let _packed = enter(&self.packs, Which::Online, &self.params);
             critic.forward(&self.params, &batch.states, &batch.actions, buf);
             td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
-            let two_over_n = T::of_f64(2.0) * T::of_f64(1.0 / td.len() as f64);
+            let n = td.len();
             for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
                 let w = weights.map_or(T::one(), |w| w[i]);
-                loss += (w * delta * delta).as_f64();
-                *dq = -two_over_n * w * delta;
+                let (l, grad) = loss_of.of(delta, w, n);
+                loss += l.as_f64();
+                *dq = grad;
             }
             critic.backward_params(
                 &self.params,
@@ -274,6 +285,8 @@ impl<T: Real> Ddpg<T> {
             twin: None,
             td: vec![T::zero(); b],
             dq_da: AlignedVec::zeros(ACTION_DIM * b),
+            next_actions: vec![T::zero(); ACTION_DIM * b],
+            critic_updates: 0,
             cfg,
         }
     }
@@ -295,22 +308,36 @@ impl<T: Real> Ddpg<T> {
         a
     }
 
-    /// One DDPG update on `batch` (of `batch_size` samples), the paper's Algorithm 1 lines
-    /// 12-15. `weights` scale each sample's squared TD error (importance sampling); None means
-    /// all ones. The TD target always bootstraps: episodes end by a time limit, never in a
-    /// terminal state.
-    pub fn update(&mut self, batch: &Batch<T>, weights: Option<&[T]>) -> UpdateOutcome<'_, T> {
+    /// One update on `batch` (of `batch_size` samples), the paper's Algorithm 1 lines 12-15
+    /// (with TD3's three changes where `agent` asks for them). `weights` scale each sample's
+    /// loss (importance sampling; None: all ones), `loss` is the critic's (the sampler's
+    /// choice), `rng` draws the target-action noise. The TD target always bootstraps:
+    /// episodes end by a time limit, never in a terminal state.
+    pub fn update(
+        &mut self,
+        batch: &Batch<T>,
+        weights: Option<&[T]>,
+        loss: CriticLoss,
+        rng: &mut dyn Rng,
+    ) -> UpdateOutcome<'_, T> {
         let n = self.cfg.batch_size;
         assert_eq!(batch.len(), n, "batch size differs from agent.batch_size");
         self.pack_weights_if_bf16();
-        // 12: y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1}))
-        self.td_target(batch);
-        // 13: update the critic by minimising mean w_i (y_i - Q(s_i, a_i))^2
-        let critic_loss = self.critic_step(batch, weights);
-        // 14: update the actor by the sampled policy gradient
-        let actor_q = self.actor_step(batch);
-        // 15: soft-update the target networks
-        self.soft_update_targets();
+        // 12: y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1}) [+ clipped noise]) [min over twins]
+        self.td_target(batch, rng);
+        // 13: update the critic(s) by minimising mean w_i loss(y_i - Q(s_i, a_i))
+        let critic_loss = self.critic_step(batch, weights, loss);
+        self.critic_updates += 1;
+        // 14-15, on every policy_delay-th critic update: the actor by the sampled policy
+        // gradient, then every target network by a soft update
+        let mut actor_q = None;
+        if self
+            .critic_updates
+            .is_multiple_of(self.cfg.policy_delay as u64)
+        {
+            actor_q = Some(self.actor_step(batch));
+            self.soft_update_targets();
+        }
         UpdateOutcome {
             td_errors: &self.td,
             critic_loss: critic_loss / n as f64,
@@ -318,9 +345,10 @@ impl<T: Real> Ddpg<T> {
         }
     }
 
-    /// y = r + gamma Q'(s', mu'(s')) into the TD buffer (with twin critics the smaller of the
-    /// two target critics' values, see [`Self::clip_by_twin`]).
-    fn td_target(&mut self, batch: &Batch<T>) {
+    /// y = r + gamma Q'(s', a') into the TD buffer, a' = mu'(s') smoothed by
+    /// [`Self::smooth_target_actions`] (with twin critics the smaller of the two target
+    /// critics' values, see [`Self::clip_by_twin`]).
+    fn td_target(&mut self, batch: &Batch<T>, rng: &mut dyn Rng) {
         let gamma = T::of_f64(self.cfg.gamma);
         {
             let _packed = enter(&self.actor_packs, Which::Target, &self.actor_target);
@@ -330,12 +358,14 @@ impl<T: Real> Ddpg<T> {
                 &mut self.actor_buf,
             );
         }
+        self.next_actions.copy_from_slice(self.actor_buf.output());
+        self.smooth_target_actions(rng);
         {
             let _packed = enter(&self.q.packs, Which::Target, &self.q.target);
             self.critic.forward(
                 &self.q.target,
                 &batch.next_states,
-                self.actor_buf.output(),
+                &self.next_actions,
                 &mut self.critic_buf,
             );
         }
@@ -349,6 +379,20 @@ impl<T: Real> Ddpg<T> {
         self.clip_by_twin(batch);
     }
 
+    /// TD3's target policy smoothing: a' <- clip(a' + clip(eps, -c, c), -1, 1) with eps ~
+    /// N(0, target_noise^2) per action component. Draws nothing when target_noise is 0.
+    fn smooth_target_actions(&mut self, rng: &mut dyn Rng) {
+        let (std, clip) = (self.cfg.target_noise, self.cfg.target_noise_clip);
+        if std == 0.0 {
+            return;
+        }
+        for a in &mut self.next_actions {
+            let eps: f64 = rng.sample(StandardNormal);
+            let noise = (std * eps).clamp(-clip, clip);
+            *a = T::of_f64((a.as_f64() + noise).clamp(-1.0, 1.0));
+        }
+    }
+
     /// Clipped double Q-learning (Fujimoto et al. 2018): y = r + gamma min(Q'_1, Q'_2)(s',
     /// mu'(s')), the twin keeping its copy of y for its own step. Nothing without a twin.
     fn clip_by_twin(&mut self, batch: &Batch<T>) {
@@ -360,7 +404,7 @@ impl<T: Real> Ddpg<T> {
         self.critic.forward(
             &twin.q.target,
             &batch.next_states,
-            self.actor_buf.output(),
+            &self.next_actions,
             &mut self.critic_buf,
         );
         for ((y, y_twin), (&r, &q_next)) in self
@@ -377,15 +421,25 @@ impl<T: Real> Ddpg<T> {
         }
     }
 
-    /// One descent step of every critic towards y; returns the first critic's sum w delta^2
-    /// and leaves its TD errors in the TD buffer.
-    fn critic_step(&mut self, batch: &Batch<T>, weights: Option<&[T]>) -> f64 {
+    /// One descent step of every critic towards y; returns the first critic's sum w loss
+    /// and leaves in the TD buffer the TD errors `agent.twin_td_error` names.
+    fn critic_step(&mut self, batch: &Batch<T>, weights: Option<&[T]>, loss: CriticLoss) -> f64 {
         let (critic, buf) = (&self.critic, &mut self.critic_buf);
-        let loss = self.q.regress(critic, buf, batch, weights, &mut self.td);
+        let first = self
+            .q
+            .regress(critic, buf, batch, weights, loss, &mut self.td);
         if let Some(twin) = &mut self.twin {
-            twin.q.regress(critic, buf, batch, weights, &mut twin.td);
+            twin.q
+                .regress(critic, buf, batch, weights, loss, &mut twin.td);
+            if self.cfg.twin_td_error == TwinTdError::Larger {
+                for (d, &d_twin) in self.td.iter_mut().zip(&twin.td) {
+                    if d_twin.abs() > d.abs() {
+                        *d = d_twin;
+                    }
+                }
+            }
         }
-        loss
+        first
     }
 
     /// One ascent step of the actor on mean Q(s, mu(s)) through dQ/da (the first critic);
@@ -484,6 +538,11 @@ impl<T: Real> Ddpg<T> {
         (&self.critic, &self.q.params)
     }
 
+    /// The target networks' parameters: (actor, critic).
+    pub fn targets(&self) -> (&[T], &[T]) {
+        (&self.actor_target, &self.q.target)
+    }
+
     /// The second critic's parameters and target, with `agent.twin_critics`.
     pub fn twin_critic(&self) -> Option<(&[T], &[T])> {
         self.twin
@@ -523,8 +582,9 @@ impl<T: Real> Ddpg<T> {
     }
 }
 
-/// Floating-point operations of one DDPG update at `cfg`'s sizes, counted from the layer
-/// shapes (2 per multiply-accumulate of the matrix products; element-wise work excluded).
+/// Floating-point operations of one learner update at `cfg`'s sizes, on average over the
+/// policy delay, counted from the layer shapes (2 per multiply-accumulate of the matrix
+/// products; element-wise work excluded).
 pub fn update_flops(cfg: &AgentConfig) -> f64 {
     let net = actor_net(&cfg.actor_hidden);
     let critic = Critic::new(
@@ -540,5 +600,7 @@ pub fn update_flops(cfg: &AgentConfig) -> f64 {
     let critic_step = actor + critics * (2 * critic_fwd + critic_params_bwd);
     // Actor step: actor forward, critic forward, backward to the action, actor backward.
     let actor_step = actor + critic_fwd + critic_action_bwd + actor + actor_inner;
-    2.0 * (critic_step + actor_step) as f64 * cfg.batch_size as f64
+    // The actor learns on every policy_delay-th update only.
+    let per_update = critic_step as f64 + actor_step as f64 / cfg.policy_delay as f64;
+    2.0 * per_update * cfg.batch_size as f64
 }

@@ -4,7 +4,7 @@
 
 use rand::{Rng, RngExt};
 
-use super::priorities::{importance_weights, Priorities};
+use super::priorities::{importance_weights, Priorities, RawPriority};
 use super::{spread_and_entropy, ReplayConfig, Sampler, SamplerState, TdMeter};
 
 /// The adaptive sampler: the shared priorities with alpha following `replay.alpha`, mixed
@@ -22,7 +22,11 @@ impl Adaptive {
     /// A sampler for a storage of `cfg.capacity` and a run of `episodes` episodes.
     pub fn new(cfg: &ReplayConfig, episodes: usize) -> Self {
         Self {
-            priorities: Priorities::new(cfg.capacity, cfg.alpha.at(0), cfg.eps),
+            priorities: Priorities::new(
+                cfg.capacity,
+                cfg.alpha.at(0),
+                RawPriority::Offset { eps: cfg.eps },
+            ),
             cfg: cfg.clone(),
             episodes,
             beta: cfg.beta_start,

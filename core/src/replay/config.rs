@@ -87,6 +87,12 @@ pub struct ReplayConfig {
     pub offset_b: f64,
     /// AERDPG with importance weights from the exact mixture probability (the paper has none).
     pub importance_sampling: bool,
+    /// LAP's priority exponent (Fujimoto et al. 2020: 0.4).
+    pub lap_alpha: f64,
+    /// LAP's minimum priority m, also its Huber loss's threshold, in the learner's units
+    /// (rewards times `agent.reward_scale`): 0.01 is one unit of this task's reward, as the
+    /// paper's m = 1 is one unit of its tasks' (see `replay::Lap`).
+    pub lap_min_priority: f64,
 }
 
 impl Default for ReplayConfig {
@@ -100,6 +106,8 @@ impl Default for ReplayConfig {
             alpha: AlphaSchedule::default(),
             offset_b: 1e-6,
             importance_sampling: false,
+            lap_alpha: 0.4,
+            lap_min_priority: 0.01,
         }
     }
 }
@@ -111,6 +119,15 @@ impl ReplayConfig {
         check(self.capacity > 0, "replay.capacity", "must be at least 1")?;
         check(self.per_alpha >= 0.0, "replay.per_alpha", "must be >= 0")?;
         check(self.eps >= 0.0, "replay.eps", "must be >= 0")?;
+        check(self.lap_alpha >= 0.0, "replay.lap_alpha", "must be >= 0")?;
+        check(
+            self.lap_min_priority > 0.0,
+            "replay.lap_min_priority",
+            &format!(
+                "is {}, must be > 0 (it is also the Huber loss's threshold: at 0 the critic would get no gradient)",
+                self.lap_min_priority
+            ),
+        )?;
         check(
             self.offset_b >= 0.0,
             "replay.offset_b",

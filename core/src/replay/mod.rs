@@ -1,11 +1,12 @@
-//! One FIFO transition storage and the three samplers of the paper layered on it:
-//! uniform (DDPG), prioritized (PER-DDPG) and adaptive (AERDPG). A sampler overrides only
-//! how slots are drawn, how they are weighted and how priorities follow the TD errors; a new
-//! one is one file implementing [`Sampler`].
+//! One FIFO transition storage and the samplers layered on it: the paper's three, uniform
+//! (DDPG), prioritized (PER-DDPG) and adaptive (AERDPG), and LAP. A sampler overrides only
+//! how slots are drawn, how they are weighted, which loss the critic takes and how
+//! priorities follow the TD errors; a new one is one file implementing [`Sampler`].
 
 mod adaptive;
 mod buffer;
 mod config;
+mod lap;
 mod priorities;
 mod prioritized;
 mod storage;
@@ -15,7 +16,8 @@ mod uniform;
 pub use adaptive::Adaptive;
 pub use buffer::{ReplayBuffer, Sample};
 pub use config::{AlphaSchedule, ReplayConfig, ScheduleShape};
-pub use priorities::Priorities;
+pub use lap::Lap;
+pub use priorities::{Priorities, RawPriority};
 pub use prioritized::Prioritized;
 pub use storage::Storage;
 pub use sum_tree::SumTree;
@@ -24,7 +26,11 @@ pub use uniform::Uniform;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-/// The three algorithms of the paper: one learner, three ways to sample its replay.
+use crate::agent::CriticLoss;
+
+/// The three algorithms of the paper, one learner and three ways to sample its replay, and
+/// LAP, a fourth way (not in the paper). Named after the paper's DDPG learner; with another
+/// learner (`agent.learner`) the name stands for the sampler.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
@@ -34,28 +40,56 @@ pub enum Algorithm {
     PerDdpg,
     /// AERDPG: the paper's adaptive replay.
     Aerdpg,
+    /// LAP: loss-adjusted prioritized replay (Fujimoto, Meger and Precup 2020).
+    Lap,
 }
 
 impl Algorithm {
-    /// Every algorithm, in the paper's column order.
-    pub const ALL: [Algorithm; 3] = [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg];
+    /// The paper's algorithms, in its column order.
+    pub const PAPER: [Algorithm; 3] = [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg];
 
-    /// The spec spelling (`ddpg`, `per-ddpg`, `aerdpg`).
+    /// Every algorithm: the paper's, in its column order, then LAP.
+    pub const ALL: [Algorithm; 4] = [
+        Algorithm::Ddpg,
+        Algorithm::PerDdpg,
+        Algorithm::Aerdpg,
+        Algorithm::Lap,
+    ];
+
+    /// The spec spelling (`ddpg`, `per-ddpg`, `aerdpg`, `lap`).
     pub fn name(self) -> &'static str {
         match self {
             Algorithm::Ddpg => "ddpg",
             Algorithm::PerDdpg => "per-ddpg",
             Algorithm::Aerdpg => "aerdpg",
+            Algorithm::Lap => "lap",
         }
     }
 
-    /// The paper's spelling (`DDPG`, `PER DDPG`, `AERDPG`).
+    /// The paper's spelling (`DDPG`, `PER DDPG`, `AERDPG`; `LAP`).
     pub fn label(self) -> &'static str {
         match self {
             Algorithm::Ddpg => "DDPG",
             Algorithm::PerDdpg => "PER DDPG",
             Algorithm::Aerdpg => "AERDPG",
+            Algorithm::Lap => "LAP",
         }
+    }
+
+    /// The sampler alone (`uniform`, `PER`, `AER`, `LAP`), for another learner than the
+    /// paper's.
+    pub fn sampler_label(self) -> &'static str {
+        match self {
+            Algorithm::Ddpg => "uniform",
+            Algorithm::PerDdpg => "PER",
+            Algorithm::Aerdpg => "AER",
+            Algorithm::Lap => "LAP",
+        }
+    }
+
+    /// The spec spellings, for error messages.
+    pub fn allowed() -> String {
+        Self::ALL.map(Self::name).join(", ")
     }
 
     /// The sampler of this algorithm for a run of `episodes` episodes.
@@ -64,6 +98,7 @@ impl Algorithm {
             Algorithm::Ddpg => AnySampler::Uniform(Uniform::new()),
             Algorithm::PerDdpg => AnySampler::Prioritized(Prioritized::new(cfg, episodes)),
             Algorithm::Aerdpg => AnySampler::Adaptive(Adaptive::new(cfg, episodes)),
+            Algorithm::Lap => AnySampler::Lap(Lap::new(cfg)),
         }
     }
 }
@@ -106,6 +141,10 @@ pub trait Sampler {
     /// The importance weights of the slots `indices` just drawn from `0..len`, the largest
     /// one (called only when [`weighted`](Self::weighted)).
     fn importance_weights(&self, _len: usize, _indices: &[usize], _weights: &mut [f32]) {}
+    /// The loss the critic takes on the sampled TD errors.
+    fn loss(&self) -> CriticLoss {
+        CriticLoss::Squared
+    }
     /// The learner's new TD errors for the slots just sampled.
     fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]);
     /// Called before 0-based training episode `episode`.
@@ -114,7 +153,7 @@ pub trait Sampler {
     fn state(&self, len: usize) -> SamplerState;
 }
 
-/// One of the three samplers, as a value: a checkpoint stores it whole (priorities, alpha,
+/// One of the samplers, as a value: a checkpoint stores it whole (priorities, alpha,
 /// beta, the running max priority).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub enum AnySampler {
@@ -124,6 +163,8 @@ pub enum AnySampler {
     Prioritized(Prioritized),
     /// AERDPG's.
     Adaptive(Adaptive),
+    /// LAP's.
+    Lap(Lap),
 }
 
 impl AnySampler {
@@ -132,6 +173,7 @@ impl AnySampler {
             AnySampler::Uniform(s) => s,
             AnySampler::Prioritized(s) => s,
             AnySampler::Adaptive(s) => s,
+            AnySampler::Lap(s) => s,
         }
     }
 
@@ -140,6 +182,7 @@ impl AnySampler {
             AnySampler::Uniform(s) => s,
             AnySampler::Prioritized(s) => s,
             AnySampler::Adaptive(s) => s,
+            AnySampler::Lap(s) => s,
         }
     }
 }
@@ -156,6 +199,9 @@ impl Sampler for AnySampler {
     }
     fn importance_weights(&self, len: usize, indices: &[usize], weights: &mut [f32]) {
         self.inner().importance_weights(len, indices, weights)
+    }
+    fn loss(&self) -> CriticLoss {
+        self.inner().loss()
     }
     fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]) {
         self.inner_mut().update_priorities(indices, td_errors)

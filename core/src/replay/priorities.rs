@@ -1,10 +1,42 @@
-//! The priorities that PER-DDPG and AERDPG share: `p_i = |delta_i| + eps` per slot, their
-//! alpha-th powers in a sum tree, new slots at the running maximum `p`.
+//! The priorities that PER-DDPG, AERDPG and LAP share: a raw priority per slot from its TD
+//! error (`|delta_i| + eps`, or LAP's `max(|delta_i|, m)`), their alpha-th powers in a sum
+//! tree, new slots at the running maximum.
 
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 use super::SumTree;
+
+/// How a TD error becomes a raw priority.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum RawPriority {
+    /// `|delta| + eps` (Schaul et al. 2016); the running maximum starts at 1.
+    Offset {
+        /// Keeps every priority above zero.
+        eps: f64,
+    },
+    /// `max(|delta|, min)` (LAP, Fujimoto et al. 2020); the running maximum starts at `min`.
+    Floor {
+        /// The minimum priority m.
+        min: f64,
+    },
+}
+
+impl RawPriority {
+    fn of(self, td_error: f32) -> f64 {
+        match self {
+            RawPriority::Offset { eps } => td_error.abs() as f64 + eps,
+            RawPriority::Floor { min } => (td_error.abs() as f64).max(min),
+        }
+    }
+
+    fn initial_max(self) -> f64 {
+        match self {
+            RawPriority::Offset { .. } => 1.0,
+            RawPriority::Floor { min } => min,
+        }
+    }
+}
 
 /// Raw priorities and the tree of their alpha-th powers over the filled slots.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -13,21 +45,20 @@ pub struct Priorities {
     raw: Vec<f64>,
     len: usize,
     alpha: f64,
-    eps: f64,
+    rule: RawPriority,
     max_raw: f64,
 }
 
 impl Priorities {
-    /// Empty priorities for `capacity` slots, exponent `alpha`, offset `eps`; the running
-    /// maximum starts at 1 (Schaul et al. 2016).
-    pub fn new(capacity: usize, alpha: f64, eps: f64) -> Self {
+    /// Empty priorities for `capacity` slots, exponent `alpha`, raw priorities by `rule`.
+    pub fn new(capacity: usize, alpha: f64, rule: RawPriority) -> Self {
         Self {
             tree: SumTree::new(capacity),
             raw: vec![0.0; capacity],
             len: 0,
             alpha,
-            eps,
-            max_raw: 1.0,
+            rule,
+            max_raw: rule.initial_max(),
         }
     }
 
@@ -53,7 +84,7 @@ impl Priorities {
     /// The learner's new TD errors for `indices`.
     pub fn update(&mut self, indices: &[usize], td_errors: &[f32]) {
         for (&i, &d) in indices.iter().zip(td_errors) {
-            let r = d.abs() as f64 + self.eps;
+            let r = self.rule.of(d);
             self.max_raw = self.max_raw.max(r);
             self.raw[i] = r;
             self.tree.set(i, self.power(r));
@@ -89,6 +120,11 @@ impl Priorities {
     /// within `[k segment, (k + 1) segment)` of the running sum.
     pub fn stratum(&self, k: usize, segment: f64, rng: &mut dyn Rng) -> usize {
         self.tree.find((k as f64 + rng.random::<f64>()) * segment)
+    }
+
+    /// One slot drawn with probability [`share`](Self::share) (an independent draw).
+    pub fn draw(&self, rng: &mut dyn Rng) -> usize {
+        self.tree.find(rng.random::<f64>() * self.tree.total())
     }
 
     /// `p_i^alpha` of the first `n` slots.

@@ -2,7 +2,7 @@
 
 use rand::{Rng, RngExt};
 
-use super::priorities::{importance_weights, Priorities};
+use super::priorities::{importance_weights, Priorities, RawPriority};
 use super::{spread_and_entropy, ReplayConfig, Sampler, SamplerState, TdMeter};
 
 /// `P(i) = p_i^alpha / sum_j p_j^alpha`, `p_i = |delta_i| + eps`, drawn one slot per equal
@@ -20,7 +20,11 @@ impl Prioritized {
     /// A sampler for a storage of `cfg.capacity` and a run of `episodes` episodes.
     pub fn new(cfg: &ReplayConfig, episodes: usize) -> Self {
         Self {
-            priorities: Priorities::new(cfg.capacity, cfg.per_alpha, cfg.eps),
+            priorities: Priorities::new(
+                cfg.capacity,
+                cfg.per_alpha,
+                RawPriority::Offset { eps: cfg.eps },
+            ),
             cfg: cfg.clone(),
             episodes,
             beta: cfg.beta_start,

@@ -48,6 +48,7 @@ struct UpdateStats {
     critic_loss: f64,
     actor_q: f64,
     count: usize,
+    actor_count: usize,
 }
 
 impl UpdateStats {
@@ -76,6 +77,7 @@ pub struct TrainingState {
     explore_rng: RunRng,
     replay_rng: RunRng,
     env_rng: RunRng,
+    target_noise_rng: RunRng,
     /// The reward terms of every buffer slot, for `train.relabel_kappa`.
     slot_terms: Vec<EpisodeSums>,
 }
@@ -102,12 +104,13 @@ impl TrainingState {
             explore_rng: stream(cfg.seed, Stream::Exploration),
             replay_rng: stream(cfg.seed, Stream::Replay),
             env_rng: stream(cfg.seed, Stream::Environment),
+            target_noise_rng: stream(cfg.seed, Stream::TargetNoise),
             slot_terms: vec![EpisodeSums::default(); relabel],
         }
     }
 }
 
-/// Trains one run of `cfg` (AERDPG, PER-DDPG or DDPG by `cfg.algorithm`) from `state` (a
+/// Trains one run of `cfg` (sampler by `cfg.algorithm`, learner by `cfg.agent`) from `state` (a
 /// fresh [`TrainingState::new`] or a checkpoint), sending every episode to `recorder` and a
 /// checkpoint every `train.checkpoint_every` episodes and when stopped. Returns early with an
 /// error if `stop` is raised or the learner diverges. The same config gives bit-identical
@@ -159,7 +162,8 @@ pub fn train(
             if t.relabel_kappa {
                 s.slot_terms[slot] = step.terms;
             }
-            // 11-15: sample by P(j), update critic and actor, soft-update both targets
+            // 11-15: sample by P(j), update the critic, then (every policy_delay-th update)
+            // the actor and the soft targets
             if learning {
                 for _ in 0..t.updates_per_step {
                     let sample = s.replay.sample(&mut s.replay_rng, &mut batch);
@@ -170,15 +174,23 @@ pub fn train(
                             *r = (a.reward_scale * reward) as f32;
                         }
                     }
-                    let out = s.agent.update(&batch, sample.weights);
+                    let out = s.agent.update(
+                        &batch,
+                        sample.weights,
+                        sample.loss,
+                        &mut s.target_noise_rng,
+                    );
                     if !out.critic_loss.is_finite() {
                         let what =
                             format!("critic loss {} at update {}", out.critic_loss, s.updates);
                         return Err(TrainError::Diverged { episode, what });
                     }
                     stats.critic_loss += out.critic_loss;
-                    stats.actor_q += out.actor_q;
                     stats.count += 1;
+                    if let Some(q) = out.actor_q {
+                        stats.actor_q += q;
+                        stats.actor_count += 1;
+                    }
                     s.replay.update_priorities(out.td_errors);
                     s.updates += 1;
                 }
@@ -207,7 +219,7 @@ pub fn train(
             kappa,
             final_distance: env.eta().norm(),
             critic_loss: UpdateStats::mean(stats.critic_loss, stats.count),
-            actor_q: UpdateStats::mean(stats.actor_q, stats.count),
+            actor_q: UpdateStats::mean(stats.actor_q, stats.actor_count),
             updates: stats.count,
             env_steps: s.env_steps,
             sampler: s.replay.state(),
