@@ -4,7 +4,7 @@ use serde::Serialize;
 
 use super::record::{Recorder, TrajectorySource};
 use super::training::step_record;
-use crate::config::EvalConfig;
+use super::EvalConfig;
 use crate::env::{EnvConfig, Policy, Start, TrackingEnv};
 use crate::metrics::{
     mean, overshoot, quantile, settling_time, steady_state_error, windowed_abs, Summary,

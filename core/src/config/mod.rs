@@ -3,81 +3,20 @@
 //! Every constant of SPEC §1-§2 is a field here; the defaults are the SPEC table. A dotted
 //! key (`env.sigma_obs`, `replay.alpha.shape`) addresses one field.
 
+mod error;
+mod keys;
+
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::agent::{AgentConfig, Learner, LEARNER_KEY};
+pub use crate::train::{EvalConfig, TrainConfig};
+pub(crate) use error::check;
+pub use error::ConfigError;
+pub use keys::{learners_first, parse_setting, parse_value, set_in};
+
+use crate::agent::AgentConfig;
 use crate::env::{EnvConfig, Pd};
 use crate::replay::{Algorithm, ReplayConfig};
-
-/// Training-loop settings (SPEC §2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrainConfig {
-    /// Training episodes.
-    pub episodes: usize,
-    /// Environment steps with uniform random actions before the first update. Unset: when the
-    /// replay buffer is full (`replay.capacity` steps; SPEC §2, the paper's Algorithm 1 line 5).
-    pub learning_starts: Option<usize>,
-    /// Gradient updates per environment step once learning has started.
-    pub updates_per_step: usize,
-    /// Record the step trajectory of every N-th training episode (and of the last); 0: none.
-    pub trajectory_every: usize,
-    /// Price every sampled transition's reward at the current episode's kappa, from the reward
-    /// terms stored with it, instead of keeping the reward of the kappa it was collected at.
-    /// Not in the paper; off by default.
-    pub relabel_kappa: bool,
-    /// Write a checkpoint every N training episodes (and after the last), from which a
-    /// stopped or killed run resumes bit-identically; 0: only after the last.
-    pub checkpoint_every: usize,
-}
-
-impl Default for TrainConfig {
-    fn default() -> Self {
-        Self {
-            episodes: 2000,
-            learning_starts: None,
-            updates_per_step: 1,
-            trajectory_every: 100,
-            relabel_kappa: false,
-            checkpoint_every: 100,
-        }
-    }
-}
-
-/// Evaluation settings (SPEC §3, Tables 3 and 4).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EvalConfig {
-    /// Evaluation episodes of a trained actor (and of the PD row).
-    pub episodes: usize,
-    /// Target-motion probabilities of the evaluations after training.
-    pub p: Vec<f64>,
-    /// Settling band as a fraction of the initial offset.
-    pub settling_band: f64,
-    /// Samples at the end over which the steady-state error is averaged.
-    pub steady_state_samples: usize,
-    /// First sample of the Table 4 window.
-    pub window_from: usize,
-    /// Last sample (inclusive) of the Table 4 window.
-    pub window_to: usize,
-    /// The PD controller's gains.
-    pub pd: Pd,
-}
-
-impl Default for EvalConfig {
-    fn default() -> Self {
-        Self {
-            episodes: 100,
-            p: vec![0.0, 0.25, 0.5],
-            settling_band: 0.02,
-            steady_state_samples: 50,
-            window_from: 50,
-            window_to: 200,
-            pd: Pd::default(),
-        }
-    }
-}
 
 /// Keys added after run ids were first made, with the default that reproduces what every run
 /// did before they existed. At that default a key is left out of the recorded config (and so
@@ -138,74 +77,6 @@ impl Default for Config {
             train: TrainConfig::default(),
             eval: EvalConfig::default(),
         }
-    }
-}
-
-/// A bad key or value, with what is allowed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{key}: {message}")]
-pub struct ConfigError {
-    /// The dotted key.
-    pub key: String,
-    /// What is wrong and what is allowed.
-    pub message: String,
-}
-
-impl ConfigError {
-    pub(crate) fn new(key: &str, message: impl Into<String>) -> Self {
-        Self {
-            key: key.to_string(),
-            message: message.into(),
-        }
-    }
-}
-
-fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "nothing",
-        Value::Bool(_) => "a boolean (true or false)",
-        Value::Number(n) if n.is_f64() => "a number",
-        Value::Number(_) => "an integer",
-        Value::String(_) => "a string",
-        Value::Array(_) => "a list",
-        Value::Object(_) => "a table",
-    }
-}
-
-/// Parses an override's text as a TOML value (`0.5`, `true`, `[1, 2]`, `"x"`); a bare word
-/// that is no TOML value is taken as a string (`--set algorithm=aerdpg`).
-pub fn parse_value(text: &str) -> Value {
-    #[derive(Deserialize)]
-    struct Holder {
-        v: toml::Value,
-    }
-    match toml::from_str::<Holder>(&format!("v = {text}")) {
-        Ok(h) => serde_json::to_value(h.v).unwrap_or(Value::String(text.to_string())),
-        Err(_) => Value::String(text.to_string()),
-    }
-}
-
-/// [`parse_value`] for the setting `key`, refusing what JSON cannot hold (`inf`, `nan`, also
-/// inside a list) instead of passing it on as nothing.
-pub fn parse_setting(key: &str, text: &str) -> Result<Value, ConfigError> {
-    #[derive(Deserialize)]
-    struct Holder {
-        v: toml::Value,
-    }
-    fn finite(v: &toml::Value) -> bool {
-        match v {
-            toml::Value::Float(x) => x.is_finite(),
-            toml::Value::Array(items) => items.iter().all(finite),
-            toml::Value::Table(t) => t.values().all(finite),
-            _ => true,
-        }
-    }
-    match toml::from_str::<Holder>(&format!("v = {text}")) {
-        Ok(h) if !finite(&h.v) => Err(ConfigError::new(
-            key,
-            format!("got {text}; allowed: finite numbers only (no inf or nan)"),
-        )),
-        _ => Ok(parse_value(text)),
     }
 }
 
@@ -354,119 +225,6 @@ impl Config {
             "the PD differentiates over one environment step: set env.dt instead",
         )
     }
-}
-
-/// `items` (settings, by `key_of`) with those naming a learner first, the rest in their order:
-/// a learner's keys are a base that the other settings beside it refine, whatever the order
-/// they were written in.
-pub fn learners_first<T>(items: &[T], key_of: impl Fn(&T) -> &str) -> Vec<&T> {
-    let (mut first, rest): (Vec<&T>, Vec<&T>) =
-        items.iter().partition(|s| key_of(s) == LEARNER_KEY);
-    first.extend(rest);
-    first
-}
-
-/// `Ok` if `ok`, else an error naming `key` and what is allowed.
-pub(crate) fn check(ok: bool, key: &str, allowed: &str) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::new(key, allowed))
-    }
-}
-
-impl TrainConfig {
-    /// Range checks of `train.*`.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        check(self.episodes > 0, "train.episodes", "must be at least 1")?;
-        check(
-            self.updates_per_step > 0,
-            "train.updates_per_step",
-            "must be at least 1",
-        )
-    }
-}
-
-impl EvalConfig {
-    /// Range checks of `eval.*`.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        check(
-            self.p.iter().all(|p| (0.0..=1.0).contains(p)),
-            "eval.p",
-            "probabilities in [0, 1]",
-        )?;
-        check(
-            self.window_from <= self.window_to,
-            "eval.window_from",
-            "allowed: window_from <= window_to",
-        )?;
-        check(
-            self.settling_band > 0.0,
-            "eval.settling_band",
-            "must be positive",
-        )
-    }
-}
-
-/// Sets `key` in the JSON tree, refusing unknown keys and values of another kind. The key
-/// [`LEARNER_KEY`] sets every key of the named [`Learner`].
-pub fn set_in(tree: &mut Value, key: &str, value: Value) -> Result<(), ConfigError> {
-    if key == LEARNER_KEY {
-        let learner = Learner::from_setting(&value).map_err(|m| ConfigError::new(key, m))?;
-        for (k, v) in learner.settings() {
-            set_in(tree, &k, v)?;
-        }
-        return Ok(());
-    }
-    let mut node = tree;
-    let parts: Vec<&str> = key.split('.').collect();
-    for (depth, part) in parts.iter().enumerate() {
-        let here = parts[..depth].join(".");
-        let Value::Object(map) = node else {
-            return Err(ConfigError::new(
-                key,
-                format!("{here} is a value, not a table"),
-            ));
-        };
-        if !map.contains_key(*part) {
-            let allowed: Vec<&str> = map.keys().map(String::as_str).collect();
-            let within = if here.is_empty() {
-                "the top level".to_string()
-            } else {
-                format!("[{here}]")
-            };
-            return Err(ConfigError::new(
-                key,
-                format!(
-                    "unknown key `{part}`; allowed keys in {within}: {}",
-                    allowed.join(", ")
-                ),
-            ));
-        }
-        node = map.get_mut(*part).expect("checked above");
-    }
-    let compatible = match (&*node, &value) {
-        (Value::Number(old), Value::Number(new)) => old.is_f64() || !new.is_f64(),
-        (Value::Bool(_), Value::Bool(_)) | (Value::String(_), Value::String(_)) => true,
-        (Value::Array(_), Value::Array(_)) => true,
-        (Value::Null, _) | (_, Value::Null) => true,
-        _ => false,
-    };
-    if let Value::Object(map) = &*node {
-        let keys: Vec<&str> = map.keys().map(String::as_str).collect();
-        return Err(ConfigError::new(
-            key,
-            format!("is a table; set one of its keys: {}", keys.join(", ")),
-        ));
-    }
-    if !compatible {
-        return Err(ConfigError::new(
-            key,
-            format!("expected {}, got {} ({value})", kind(node), kind(&value)),
-        ));
-    }
-    *node = value;
-    Ok(())
 }
 
 #[cfg(test)]
