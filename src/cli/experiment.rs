@@ -3,8 +3,6 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -18,7 +16,8 @@ use crate::config::parse_value;
 use crate::experiment::runner::{
     experiment_dir, resume_episode, run_all, updates_between, RunOptions,
 };
-use crate::experiment::{expand, PlannedRun, RunDir, RunState, Spec};
+use crate::experiment::stop::stop_flag;
+use crate::experiment::{expand, parse_deadline, Deadline, PlannedRun, RunDir, RunState, Spec};
 
 /// Which runs of a spec: filters and a shard.
 #[derive(Debug, Args)]
@@ -68,83 +67,6 @@ pub struct RunArgs {
     /// Run again the runs that failed before (a recorded failure is otherwise a result).
     #[arg(long)]
     retry_failed: bool,
-}
-
-/// When `--deadline` falls.
-#[derive(Debug, Clone, Copy)]
-pub struct Deadline(std::time::SystemTime);
-
-/// Parses `--deadline`: `2h30m`, `90m`, `45s`, `1h` from now, or a local `HH:MM[:SS]` (the
-/// next such time) or `YYYY-MM-DDTHH:MM[:SS]`.
-pub fn parse_deadline(text: &str) -> Result<Deadline, String> {
-    let bad = || {
-        format!(
-            "--deadline {text}: expected a duration (2h30m, 90m, 45s) or a local time (17:30, 2026-12-15T17:30)"
-        )
-    };
-    let now = std::time::SystemTime::now();
-    if text.contains(':') {
-        let (date, time) = match text.split_once('T') {
-            Some((d, t)) => (Some(d), t),
-            None => (None, text),
-        };
-        let hms: Vec<i32> = time
-            .split(':')
-            .map(|p| p.parse().map_err(|_| bad()))
-            .collect::<Result<_, _>>()?;
-        if !(2..=3).contains(&hms.len()) {
-            return Err(bad());
-        }
-        let ymd: Option<Vec<i32>> = date
-            .map(|d| d.split('-').map(|p| p.parse().map_err(|_| bad())).collect())
-            .transpose()?;
-        let at = local_time(ymd.as_deref(), &hms).ok_or_else(bad)?;
-        return Ok(Deadline(if ymd.is_none() && at < now {
-            at + Duration::from_secs(86_400)
-        } else {
-            at
-        }));
-    }
-    let mut secs = 0u64;
-    let mut number = String::new();
-    for c in text.chars() {
-        if c.is_ascii_digit() {
-            number.push(c);
-            continue;
-        }
-        let unit = match c {
-            'h' => 3600,
-            'm' => 60,
-            's' => 1,
-            _ => return Err(bad()),
-        };
-        secs += number.parse::<u64>().map_err(|_| bad())? * unit;
-        number.clear();
-    }
-    if !number.is_empty() || secs == 0 {
-        return Err(bad());
-    }
-    Ok(Deadline(now + Duration::from_secs(secs)))
-}
-
-/// The instant of a local date (today if None) and time of day, through the C library.
-fn local_time(ymd: Option<&[i32]>, hms: &[i32]) -> Option<std::time::SystemTime> {
-    // SAFETY: localtime_r and mktime read and write only the tm passed to them.
-    unsafe {
-        let now = libc::time(std::ptr::null_mut());
-        let mut tm: libc::tm = std::mem::zeroed();
-        libc::localtime_r(&now, &mut tm);
-        if let Some(ymd) = ymd {
-            let [y, mo, d] = ymd else { return None };
-            (tm.tm_year, tm.tm_mon, tm.tm_mday) = (y - 1900, mo - 1, *d);
-        }
-        tm.tm_hour = hms[0];
-        tm.tm_min = hms[1];
-        tm.tm_sec = hms.get(2).copied().unwrap_or(0);
-        tm.tm_isdst = -1;
-        let t = libc::mktime(&mut tm);
-        (t >= 0).then(|| std::time::UNIX_EPOCH + Duration::from_secs(t as u64))
-    }
 }
 
 fn default_jobs() -> usize {
@@ -336,31 +258,6 @@ pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, 
     Ok((spec, runs, dir))
 }
 
-/// Raised by SIGINT, SIGTERM (ctrlc) and SIGUSR1 (Slurm's `--signal=B:USR1@120`): runs in
-/// flight checkpoint and stop. A second SIGINT or SIGTERM quits at once.
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_sigusr1(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-fn stop_flag() -> &'static AtomicBool {
-    static HANDLERS: OnceLock<()> = OnceLock::new();
-    HANDLERS.get_or_init(|| {
-        let _ = ctrlc::set_handler(|| {
-            if STOP.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\nstopping: runs in flight checkpoint at their next episode (again to quit at once)");
-        });
-        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-        unsafe {
-            libc::signal(libc::SIGUSR1, on_sigusr1 as extern "C" fn(libc::c_int) as libc::sighandler_t);
-        }
-    });
-    &STOP
-}
-
 fn fmt_duration(secs: f64) -> String {
     let s = secs.round() as u64;
     format!("{}h{:02}m{:02}s", s / 3600, s % 3600 / 60, s % 60)
@@ -471,12 +368,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         super::fits_in_memory(&big.config, args.jobs.min(runs.len()))?;
     }
     let stop = stop_flag();
-    let deadline = args.deadline.map(|Deadline(at)| {
-        let left = at
-            .duration_since(std::time::SystemTime::now())
-            .unwrap_or_default();
-        Instant::now() + left
-    });
+    let deadline = args.deadline.map(Deadline::instant);
     // The deadline's first estimates, until the sweep has measured its own speed.
     let updates_per_sec = match (deadline, runs.first()) {
         (Some(_), Some(r)) => super::bench::updates_per_sec(&r.config, 3, 300).0 / IN_RUN_OVERHEAD,
