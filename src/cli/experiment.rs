@@ -11,11 +11,11 @@ use serde_json::Value;
 
 use super::bench::IN_RUN_OVERHEAD;
 use super::UsageError;
-use crate::agent::update_flops;
 use crate::config::parse_value;
 use crate::experiment::runner::{
     experiment_dir, resume_episode, run_all, updates_between, RunOptions,
 };
+use crate::experiment::shard::{parse_shard, Shard};
 use crate::experiment::stop::stop_flag;
 use crate::experiment::{expand, parse_deadline, Deadline, PlannedRun, RunDir, RunState, Spec};
 
@@ -33,8 +33,8 @@ pub struct Selection {
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
     /// Only shard I of N (0-based), balanced by estimated cost, e.g. --shard 0/4.
-    #[arg(long, value_name = "I/N")]
-    shard: Option<String>,
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    shard: Option<Shard>,
 }
 
 /// Arguments of `auvtrack plan`.
@@ -71,57 +71,6 @@ pub struct RunArgs {
 
 fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-/// Estimated cost of a run in FLOPs of learner updates.
-pub fn run_cost(run: &PlannedRun) -> f64 {
-    let c = &run.config;
-    c.total_updates() as f64 * update_flops(&c.agent) + 1.0
-}
-
-/// Shard `index` of `count`: longest-processing-time-first assignment (ties by id), so the
-/// shards are disjoint, cover the plan, and have balanced estimated cost.
-pub fn shard(runs: Vec<PlannedRun>, index: usize, count: usize) -> Vec<PlannedRun> {
-    let mut order: Vec<(f64, usize)> = runs
-        .iter()
-        .enumerate()
-        .map(|(i, r)| (run_cost(r), i))
-        .collect();
-    order.sort_by(|a, b| {
-        b.0.total_cmp(&a.0)
-            .then_with(|| runs[a.1].id.cmp(&runs[b.1].id))
-    });
-    let mut load = vec![0.0f64; count];
-    let mut owner = vec![0usize; runs.len()];
-    for (cost, i) in order {
-        let least = (0..count)
-            .min_by(|&a, &b| load[a].total_cmp(&load[b]).then(a.cmp(&b)))
-            .expect("count > 0");
-        load[least] += cost;
-        owner[i] = least;
-    }
-    runs.into_iter()
-        .enumerate()
-        .filter(|(i, _)| owner[*i] == index)
-        .map(|(_, r)| r)
-        .collect()
-}
-
-fn parse_shard(s: &str) -> Result<(usize, usize), UsageError> {
-    let bad = || {
-        UsageError(format!(
-            "--shard {s}: expected I/N with 0 <= I < N, e.g. 0/4"
-        ))
-    };
-    let (i, n) = s.split_once('/').ok_or_else(bad)?;
-    let (i, n): (usize, usize) = (
-        i.trim().parse().map_err(|_| bad())?,
-        n.trim().parse().map_err(|_| bad())?,
-    );
-    if n == 0 || i >= n {
-        return Err(bad());
-    }
-    Ok((i, n))
 }
 
 fn value_at(v: &Value, key: &str) -> Option<Value> {
@@ -250,9 +199,8 @@ pub(crate) fn select(sel: &Selection) -> anyhow::Result<(Spec, Vec<PlannedRun>, 
     if runs.is_empty() && !filters.is_empty() {
         return Err(UsageError(filters.why_none(&all, &spec.file.display().to_string())).into());
     }
-    if let Some(s) = &sel.shard {
-        let (i, n) = parse_shard(s)?;
-        runs = shard(runs, i, n);
+    if let Some(s) = sel.shard {
+        runs = s.of(runs);
     }
     let dir = experiment_dir(&sel.results, &spec.name);
     Ok((spec, runs, dir))

@@ -5,6 +5,7 @@ pub mod deadline;
 pub mod plan;
 pub mod run_dir;
 pub mod runner;
+pub mod shard;
 pub mod spec;
 pub mod stop;
 
