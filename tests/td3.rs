@@ -425,4 +425,17 @@ fn td3_under_uniform_and_lap_replay_trains_records_its_keys_and_is_named_so() {
     assert!(!table.contains("| DDPG |"), "{table}");
     let csv = std::fs::read_to_string(exp.join("table2.csv")).unwrap();
     assert!(csv.contains("\nlap,") && csv.contains("\nddpg,"), "{csv}");
+    // LAP is compared with uniform replay in the improvement table.
+    let improvement = std::fs::read_to_string(exp.join("improvement.md")).unwrap();
+    assert!(improvement.contains("P(A > X)"), "{improvement}");
+    assert!(
+        improvement.contains("| TD3 + LAP | TD3 + uniform |"),
+        "{improvement}"
+    );
+    let csv = std::fs::read_to_string(exp.join("improvement.csv")).unwrap();
+    assert!(
+        csv.starts_with("p,first,other,") || csv.contains(",first,other,"),
+        "{csv}"
+    );
+    assert!(csv.contains("lap,ddpg,"), "{csv}");
 }

@@ -286,8 +286,18 @@ pub fn write(
     Ok(md)
 }
 
-/// `improvement.{md,csv,tex}`: per setting and p, the probability that an AERDPG run has a
-/// higher late-stage score than a run of DDPG and of PER-DDPG, and what it decides.
+/// The comparisons of the improvement table, (first, other): the paper's (AERDPG against
+/// DDPG and PER-DDPG), then LAP's against both and against AERDPG, where a plan has LAP.
+const COMPARISONS: [(Algorithm, Algorithm); 5] = [
+    (Algorithm::Aerdpg, Algorithm::Ddpg),
+    (Algorithm::Aerdpg, Algorithm::PerDdpg),
+    (Algorithm::Aerdpg, Algorithm::Lap),
+    (Algorithm::Lap, Algorithm::Ddpg),
+    (Algorithm::Lap, Algorithm::PerDdpg),
+];
+
+/// `improvement.{md,csv,tex}`: per setting and p, the probability that a run of one algorithm
+/// has a higher late-stage score than a run of another ([`COMPARISONS`]), and what it decides.
 fn improvement(
     out: &Path,
     cells: &[CellRuns],
@@ -295,56 +305,71 @@ fn improvement(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let (settings, mut t) = cell_table(cells, false);
-    t.headers.extend([
-        "AERDPG against".to_string(),
-        format!("P(AERDPG > the other) [{pct} CI]"),
-    ]);
-    t.headers.extend(decision_headers());
-    t.csv_headers
-        .extend(["other", "p_better", "p_better_ci_low", "p_better_ci_high"].map(String::from));
-    t.csv_headers.extend(decision_csv_headers());
     let mut rows = Vec::new();
-    for c in cells
-        .iter()
-        .filter(|c| c.key.algorithm() == Algorithm::Aerdpg)
-    {
-        for other in [Algorithm::Ddpg, Algorithm::PerDdpg] {
-            let Some(o) = same_cell(cells, c, other) else {
+    for c in cells {
+        for (_, other) in COMPARISONS.iter().filter(|(f, _)| *f == c.key.algorithm()) {
+            let Some(o) = same_cell(cells, c, *other) else {
                 continue;
             };
-            rows.push((
-                c,
-                other,
-                Improvement::of(&c.scores(), &o.scores(), cfg, rng),
-            ));
+            rows.push((c, o, Improvement::of(&c.scores(), &o.scores(), cfg, rng)));
         }
     }
     if rows.is_empty() {
         return Ok(String::new());
     }
-    let family: Vec<&Improvement> = rows.iter().map(|(_, _, i)| i).collect();
+    // The paper's comparisons alone keep the paper's words (AERDPG against the other).
+    let only_aerdpg = rows
+        .iter()
+        .all(|(c, ..)| c.key.algorithm() == Algorithm::Aerdpg);
+    let first = if only_aerdpg { "AERDPG" } else { "the first" };
+    let (settings, mut t) = cell_table(cells, false);
+    if !only_aerdpg {
+        t.headers.push("first".to_string());
+        t.csv_headers.push("first".to_string());
+    }
+    t.headers.extend([
+        format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
+        format!("P({first} > the other) [{pct} CI]"),
+    ]);
+    t.headers.extend(decision_headers());
+    t.csv_headers
+        .extend(["other", "p_better", "p_better_ci_low", "p_better_ci_high"].map(String::from));
+    t.csv_headers.extend(decision_csv_headers());
+    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
     let words = Words {
-        better: "AERDPG better",
+        better: if only_aerdpg {
+            "AERDPG better"
+        } else {
+            "the first better"
+        },
         worse: "the other better",
     };
     let decisions = Decisions::of(&family, words, cfg);
-    for ((c, other, i), (dp, dr)) in rows
+    for ((c, o, i), (dp, dr)) in rows
         .iter()
         .zip(decisions.pretty.into_iter().zip(decisions.raw))
     {
         let mut row = settings.pretty(&c.key, c.p);
-        row.extend([other.label().to_string(), i.cell.clone()]);
+        let mut r = settings.raw(&c.key, c.p);
+        if !only_aerdpg {
+            row.push(c.key.algorithm_label());
+            r.push(c.key.algorithm().name().to_string());
+        }
+        row.extend([o.key.algorithm_label(), i.cell.clone()]);
         row.extend(dp);
         t.pretty.push(row);
-        let mut r = settings.raw(&c.key, c.p);
-        r.push(other.name().to_string());
+        r.push(o.key.algorithm().name().to_string());
         r.extend(i.raw());
         r.extend(dr);
         t.raw.push(r);
     }
+    let (x, run_of) = if only_aerdpg {
+        ("P(AERDPG > X)", "a run of AERDPG")
+    } else {
+        ("P(A > X)", "a run of the first algorithm A")
+    };
     let intro = format!(
-        "# Probability of improvement\n\nP(AERDPG > X): the probability that a run of AERDPG has a higher late-stage score \
+        "# Probability of improvement\n\n{x}: the probability that {run_of} has a higher late-stage score \
          (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
          Mann-Whitney U statistic over n m). 0.5: no difference. {pct} percentile intervals from {} bootstrap resamples, \
          each algorithm's runs resampled on their own. {}\n\n",
@@ -490,7 +515,7 @@ fn verdicts(
                         .collect()
                 };
                 let better = Improvement::of(&values(a), &values(o), cfg, rng);
-                rows.push((a, other, claim, better));
+                rows.push((a, o, claim, better));
             }
         }
     }
@@ -503,12 +528,13 @@ fn verdicts(
         worse: "does not hold (the other is better)",
     };
     let decisions = Decisions::of(&family, words, cfg);
-    for ((a, other, claim, better), (dp, dr)) in rows
+    for ((a, o, claim, better), (dp, dr)) in rows
         .iter()
         .zip(decisions.pretty.into_iter().zip(decisions.raw))
     {
+        let other = o.key.algorithm();
         let paper = super::paper::table2(Algorithm::Aerdpg, a.p)
-            .zip(super::paper::table2(*other, a.p))
+            .zip(super::paper::table2(other, a.p))
             .map(|(pa, po)| claim.paper(pa, po));
         let digits = if *claim == Claim::Sooner { 0 } else { 2 };
         let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
@@ -523,7 +549,7 @@ fn verdicts(
         let mut row = settings.pretty(&a.key, a.p);
         row.extend([
             claim.text(cfg.threshold),
-            other.label().to_string(),
+            o.key.algorithm_label(),
             paper_text,
             better.cell.clone(),
         ]);
