@@ -74,17 +74,15 @@ pub use packed::{PackedA, PackedB};
 /// NaNs keep their sign and upper payload bits and are made quiet (a NaN whose
 /// payload lies only in the dropped bits would otherwise become infinity).
 /// Finite values too large for bf16 round to infinity.
+/// (The `half` crate's rounding; `tests/bf16_rounding.rs` checks it against an independent
+/// reference.)
 #[inline]
 pub fn bf16_from_f32(x: f32) -> u16 {
-    let bits = x.to_bits();
-    if bits & 0x7fff_ffff > 0x7f80_0000 {
-        return ((bits >> 16) as u16) | 0x0040;
-    }
-    let round = 0x7fff + ((bits >> 16) & 1);
-    ((bits + round) >> 16) as u16
+    half::bf16::from_f32(x).to_bits()
 }
 
-/// Widen bf16 bits to the f32 of the same value (exact).
+/// Widen bf16 bits to the f32 of the same value (exact, signalling NaNs included: `half`
+/// quiets them when widening, while the hardware reads an operand's bits as they are).
 #[inline]
 pub fn f32_from_bf16(b: u16) -> f32 {
     f32::from_bits((b as u32) << 16)
