@@ -1,5 +1,6 @@
 //! `auvtrack bench`: environment steps/s, learner updates/s and GFLOP/s, replay costs.
 
+use crate::experiment::run_dir as run_file;
 use std::hint::black_box;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -245,7 +246,7 @@ pub fn record_cost(cfg: &Config) -> anyhow::Result<(f64, u64, usize)> {
     use crate::train::{Recorder, TrajectorySource};
     let dir = std::env::temp_dir().join(format!("auvtrack-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let path = dir.join("episodes.mcap");
+    let path = dir.join(run_file::MCAP);
     let steps = pd_trajectory(cfg);
     let t = Instant::now();
     let mut rec = McapRecorder::create(&path, cfg)?;

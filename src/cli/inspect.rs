@@ -1,5 +1,6 @@
 //! `auvtrack inspect`: what a run's MCAP file holds.
 
+use crate::experiment::run_dir as run_file;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,7 +19,7 @@ pub struct InspectArgs {
 /// Runs `auvtrack inspect`.
 pub fn run(args: InspectArgs) -> anyhow::Result<ExitCode> {
     let path = if args.run.is_dir() {
-        args.run.join("episodes.mcap")
+        args.run.join(run_file::MCAP)
     } else {
         args.run.clone()
     };

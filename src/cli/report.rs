@@ -1,5 +1,6 @@
 //! `auvtrack report`: Tables 2-4 and the figures of an experiment directory.
 
+use crate::experiment::run_dir as run_file;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -161,7 +162,7 @@ fn summary(dir: &Path, out: &Path, md: &str) -> String {
         .flatten()
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.join("episodes.mcap").is_file())
+        .filter(|p| p.join(run_file::MCAP).is_file())
         .collect();
     runs.sort();
     match runs.first() {
@@ -172,7 +173,7 @@ fn summary(dir: &Path, out: &Path, md: &str) -> String {
                  {}, then Layouts -> Import from file -> foxglove/auvtrack-layout.json.\n\
                  `auvtrack inspect {}` lists what the file holds; `auvtrack report {}` prints every table.\n",
                 dir.display(),
-                run.join("episodes.mcap").display(),
+                run.join(run_file::MCAP).display(),
                 run.display(),
                 dir.display()
             );

@@ -1,6 +1,7 @@
 //! `auvtrack verify`: re-runs sealed runs from their `config.json` and byte-compares every
 //! record file; regenerates the heavy files on the way (`--keep` puts them in place).
 
+use crate::experiment::run_dir as run_file;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -53,7 +54,7 @@ impl RunCheck {
 
 /// The DONE marker of a run directory, or a usage error saying why there is no record.
 fn marker(dir: &Path) -> Result<DoneMarker, UsageError> {
-    if !dir.join("config.json").exists() {
+    if !dir.join(run_file::CONFIG).exists() {
         return Err(UsageError(format!(
             "{}: no run record here (no config.json; expected results/<experiment>/<run-id>)",
             dir.display()

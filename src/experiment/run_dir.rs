@@ -10,6 +10,18 @@ use sha2::{Digest, Sha256};
 
 use crate::fsutil::write_atomic;
 
+/// The run's resolved config, with its id, experiment, variant and cell (read first).
+pub const CONFIG: &str = "config.json";
+/// One row per training episode.
+pub const EPISODES: &str = "episodes.parquet";
+/// One row per evaluation episode of the trained actor.
+pub const EVAL: &str = "eval.parquet";
+/// Every episode and trajectory, for Foxglove.
+pub const MCAP: &str = "episodes.mcap";
+/// The trained actor's parameters (f32, little-endian).
+pub const ACTOR: &str = "actor.f32";
+/// The trained critic's parameters.
+pub const CRITIC: &str = "critic.f32";
 /// The marker written last, once every other file is complete.
 pub const DONE: &str = "DONE";
 /// Written when a run failed, with the reason.

@@ -1,6 +1,7 @@
 //! Running planned runs in parallel: one run per rayon task, each single-threaded, with
 //! progress, resume (DONE runs are skipped, partial ones redone) and failure isolation.
 
+use super::run_dir as run_file;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -27,15 +28,15 @@ use crate::train::{
 /// `eval --controller run:` and the notebooks read, committed to version control. DONE lists
 /// their hashes; a run is done when they are whole.
 pub const RECORD_FILES: [&str; 4] = [
-    "config.json",
-    "episodes.parquet",
-    "eval.parquet",
-    "actor.f32",
+    run_file::CONFIG,
+    run_file::EPISODES,
+    run_file::EVAL,
+    run_file::ACTOR,
 ];
 
 /// The heavy files of a finished run: regenerable from the record (`auvtrack verify --keep`),
 /// never committed. DONE lists their hashes too, but a run without them is still done.
-pub const HEAVY_FILES: [&str; 2] = ["critic.f32", "episodes.mcap"];
+pub const HEAVY_FILES: [&str; 2] = [run_file::CRITIC, run_file::MCAP];
 
 /// How to run a sweep.
 #[derive(Debug, Clone)]
@@ -241,7 +242,7 @@ fn execute(
         "config": cfg.recorded(),
     });
     write_atomic(
-        &dir.file("config.json"),
+        &dir.file(run_file::CONFIG),
         serde_json::to_string_pretty(&meta)?.as_bytes(),
     )?;
     let (state, mut rec) = match resumed {
@@ -276,14 +277,14 @@ fn execute(
         Err(e @ TrainError::Diverged { .. }) => {
             let reason = e.to_string();
             rec.log(Level::Error, &reason)?;
-            rec.mcap.open(&dir.file("episodes.mcap"))?;
+            rec.mcap.open(&dir.file(run_file::MCAP))?;
             rec.mcap.finish()?;
-            write_episodes(&dir.file("episodes.parquet"), &rec.episodes)?;
+            write_episodes(&dir.file(run_file::EPISODES), &rec.episodes)?;
             return Ok(Outcome::Failed(reason));
         }
         Err(TrainError::Record(e)) => return Err(e),
     };
-    rec.mcap.open(&dir.file("episodes.mcap"))?;
+    rec.mcap.open(&dir.file(run_file::MCAP))?;
     let mut actor = trained.agent.actor().clone();
     let mut evals = Vec::new();
     for &p in &cfg.eval.p {
@@ -301,8 +302,8 @@ fn execute(
         evals.extend(episodes);
     }
     rec.log(Level::Info, &format!("run {} finished", run.id))?;
-    write_episodes(&dir.file("episodes.parquet"), &rec.episodes)?;
-    write_eval(&dir.file("eval.parquet"), &evals)?;
+    write_episodes(&dir.file(run_file::EPISODES), &rec.episodes)?;
+    write_eval(&dir.file(run_file::EVAL), &evals)?;
     save_weights(&dir.path, &trained.agent)?;
     rec.mcap.finish()?;
     dir.mark_done(&RECORD_FILES, &HEAVY_FILES, code_version())?;
@@ -611,7 +612,7 @@ pub struct RecordedRun {
 /// Reads `config.json` of the run directory `dir`, checking that the config it holds still
 /// gives the run's id.
 pub fn read_recorded(dir: &Path) -> anyhow::Result<RecordedRun> {
-    let path = dir.join("config.json");
+    let path = dir.join(run_file::CONFIG);
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
     let meta: serde_json::Value =

@@ -5,11 +5,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 
 use crate::agent::{actor_net, Actor, AgentConfig, Critic, Ddpg};
-
-/// File name of the actor's parameters in a run directory.
-pub const ACTOR_FILE: &str = "actor.f32";
-/// File name of the critic's parameters in a run directory.
-pub const CRITIC_FILE: &str = "critic.f32";
+use crate::experiment::run_dir::{ACTOR as ACTOR_FILE, CRITIC as CRITIC_FILE};
 
 /// Why weights could not be read.
 #[derive(Debug, thiserror::Error)]

@@ -1,6 +1,7 @@
 //! Tables 3 and 4 (controller tests of the trained actors, with the PD row) and the
 //! Figures 7 and 8 analogues (relative position against time), from the runs' `eval.parquet`.
 
+use crate::experiment::run_dir as run_file;
 use std::path::Path;
 
 use polars::prelude::*;
@@ -22,11 +23,11 @@ use crate::train::{evaluate, ControllerReport, EvalEpisode, EvalOptions};
 
 /// Reads a run's evaluation episodes at target-motion probability `p`.
 pub fn eval_episodes(run: &RunInfo, p: f64) -> anyhow::Result<Vec<EvalEpisode>> {
-    if !run.dir.join("eval.parquet").exists() {
+    if !run.dir.join(run_file::EVAL).exists() {
         // A run recorded without controller tests (a peer's learner): no Table 3/4 row.
         return Ok(Vec::new());
     }
-    let path = PlRefPath::try_from_path(&run.dir.join("eval.parquet"))?;
+    let path = PlRefPath::try_from_path(&run.dir.join(run_file::EVAL))?;
     let df = LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
         .filter(col("p").eq(lit(p)))
         .collect()?;

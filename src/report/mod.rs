@@ -15,6 +15,7 @@ pub mod stats;
 pub mod survival;
 pub mod table;
 
+use crate::experiment::run_dir as run_file;
 use std::path::Path;
 
 use anyhow::Context;
@@ -202,7 +203,7 @@ pub fn run_metrics(
         .iter()
         .filter(|r| match r.state {
             RunState::Done => true,
-            RunState::Failed(_) => r.dir.join("episodes.parquet").exists(),
+            RunState::Failed(_) => r.dir.join(run_file::EPISODES).exists(),
             _ => false,
         })
         .collect();

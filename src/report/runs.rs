@@ -1,5 +1,6 @@
 //! Finding an experiment's runs on disk and reading what they hold.
 
+use crate::experiment::run_dir as run_file;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -38,7 +39,7 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
             .file_name()
             .and_then(|n| n.to_str())
             .is_some_and(|n| n.starts_with('.'));
-        if hidden || !path.is_dir() || !path.join("config.json").exists() {
+        if hidden || !path.is_dir() || !path.join(run_file::CONFIG).exists() {
             continue;
         }
         let id = path
@@ -46,12 +47,12 @@ pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
             .and_then(|n| n.to_str())
             .unwrap_or_default()
             .to_string();
-        let (meta, config) = match read_meta(&path.join("config.json")) {
+        let (meta, config) = match read_meta(&path.join(run_file::CONFIG)) {
             Ok((meta, config)) => (Some(meta), Some(config)),
             Err(why) => {
                 eprintln!(
                     "warning: {}: {why}; the run is left out",
-                    path.join("config.json").display()
+                    path.join(run_file::CONFIG).display()
                 );
                 (None, None)
             }
@@ -94,7 +95,7 @@ pub fn scan_episodes(runs: &[&RunInfo], s: MetricSettings) -> anyhow::Result<Laz
     let frames = runs
         .iter()
         .map(|r| {
-            let path = PlRefPath::try_from_path(&r.dir.join("episodes.parquet"))?;
+            let path = PlRefPath::try_from_path(&r.dir.join(run_file::EPISODES))?;
             let (a, b) = s.late_window(r.config.as_ref().map_or(0, |c| c.train.episodes));
             Ok(LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
                 .select([col("episode"), col("return"), col("return_final")])
