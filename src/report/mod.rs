@@ -59,15 +59,17 @@ pub struct ReportConfig {
 
 impl Default for ReportConfig {
     fn default() -> Self {
+        // The per-run metrics' defaults are theirs, defined once.
+        let m = MetricSettings::default();
         Self {
             bootstrap_reps: 10_000,
             bootstrap_seed: 0,
             confidence: 0.95,
-            threshold: -40.0,
-            window: 10,
-            late_from: 0.5,
-            late_to: 1.0,
-            collapse_below: -100.0,
+            threshold: m.threshold,
+            window: m.window,
+            late_from: m.late_from,
+            late_to: m.late_to,
+            collapse_below: m.collapse_below,
             reference: String::new(),
         }
     }
