@@ -81,9 +81,7 @@ pub struct Summary {
 
 /// Learner updates of `cfg`'s training episodes `from..to`.
 pub fn updates_between(cfg: &Config, from: usize, to: usize) -> u64 {
-    let steps = cfg.env.steps_per_episode;
-    let learning = |episode: usize| (episode * steps).saturating_sub(cfg.learning_starts());
-    ((learning(to) - learning(from)) * cfg.train.updates_per_step) as u64
+    (cfg.updates_before(to) - cfg.updates_before(from)) as u64
 }
 
 /// Progress units of `cfg`'s training episodes `from..to`: their learner updates and one per

@@ -97,7 +97,12 @@ impl Config {
 
     /// Learner updates a whole run makes.
     pub fn total_updates(&self) -> usize {
-        (self.train.episodes * self.env.steps_per_episode).saturating_sub(self.learning_starts())
+        self.updates_before(self.train.episodes)
+    }
+
+    /// Learner updates made before 0-based training episode `episode` starts.
+    pub fn updates_before(&self, episode: usize) -> usize {
+        (episode * self.env.steps_per_episode).saturating_sub(self.learning_starts())
             * self.train.updates_per_step
     }
 
