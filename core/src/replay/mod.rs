@@ -264,3 +264,18 @@ pub(crate) fn spread_and_entropy(
     }
     (hi / lo, h / (n as f64).ln())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_algorithm_is_spelled_in_specs_as_its_name_says() {
+        for a in Algorithm::ALL {
+            assert_eq!(serde_json::to_value(a).unwrap(), a.name());
+            let back: Algorithm = serde_json::from_value(a.name().into()).unwrap();
+            assert_eq!(back, a);
+        }
+        assert_eq!(Algorithm::allowed(), "ddpg, per-ddpg, aerdpg, lap");
+    }
+}
