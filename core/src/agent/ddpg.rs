@@ -4,6 +4,7 @@ use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use super::critic_weights::{CriticWeights, TwinCritic};
 use super::packed::{adam_step, enter, soft_update, NetPacks, Which};
 use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers, CriticLoss, TwinTdError};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
@@ -80,29 +81,6 @@ pub struct Ddpg<T: Real = f32> {
     critic_updates: u64,
 }
 
-/// One critic's parameters with their target copy, gradients and optimiser (the layers are
-/// shared: [`Ddpg`] holds one [`Critic`] for every set of weights).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(bound(deserialize = "T: Deserialize<'de> + Copy + Default"))]
-struct CriticWeights<T> {
-    params: Vec<T>,
-    target: Vec<T>,
-    grads: AlignedVec<T>,
-    opt: Adam<T>,
-    /// The packed bf16 weights (bf16 learners only; rebuilt when None, never stored).
-    #[serde(skip)]
-    packs: Option<NetPacks>,
-}
-
-/// The second critic of clipped double Q-learning (Fujimoto et al. 2018, TD3): same shape,
-/// its own initialisation, target and optimiser. The TD target takes the smaller of the two
-/// target critics' values; the actor follows the first critic only.
-#[derive(Debug, Clone)]
-struct TwinCritic<T> {
-    q: CriticWeights<T>,
-    td: Vec<T>,
-}
-
 /// What of a learner outlives an update (everything but its scratch buffers): a checkpoint
 /// stores a [`Ddpg`] as this.
 #[derive(Serialize, Deserialize)]
@@ -170,64 +148,6 @@ impl<'de, T: Real + Deserialize<'de>> Deserialize<'de> for Ddpg<T> {
             td: vec![T::zero(); b],
         });
         Ok(agent)
-    }
-}
-
-impl<T: Real> CriticWeights<T> {
-    /// Weights `params`, their target a copy, optimised with `opt`.
-    fn new(params: Vec<T>, opt: crate::nn::AdamConfig) -> Self {
-        Self {
-            target: params.clone(),
-            grads: AlignedVec::zeros(params.len()),
-            opt: Adam::new(opt, params.len()),
-            packs: None,
-            params,
-        }
-    }
-
-    /// One descent step on mean w loss(y - Q(s, a)). `td` holds y on entry and the TD errors
-    /// y - Q(s, a) on return; the result is sum w loss(delta).
-    fn regress(
-        &mut self,
-        critic: &Critic,
-        buf: &mut CriticBuffers<T>,
-        batch: &Batch<T>,
-        weights: Option<&[T]>,
-        loss_of: CriticLoss,
-        td: &mut [T],
-    ) -> f64 {
-        let mut loss = 0.0;
-        {
-            let _packed = enter(&self.packs, Which::Online, &self.params);
-            critic.forward(&self.params, &batch.states, &batch.actions, buf);
-            td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
-            let n = td.len();
-            for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
-                let w = weights.map_or(T::one(), |w| w[i]);
-                let (l, grad) = loss_of.of(delta, w, n);
-                loss += l.as_f64();
-                *dq = grad;
-            }
-            critic.backward_params(
-                &self.params,
-                &batch.states,
-                &batch.actions,
-                buf,
-                &mut self.grads,
-            );
-        }
-        adam_step(
-            &mut self.opt,
-            &mut self.params,
-            &self.grads,
-            self.packs.as_mut(),
-        );
-        loss
-    }
-
-    /// `target <- target + tau (params - target)`.
-    fn soft_update(&mut self, tau: f64) {
-        soft_update(&mut self.target, &self.params, tau, self.packs.as_mut());
     }
 }
 
@@ -328,14 +248,12 @@ impl<T: Real> Ddpg<T> {
         // 13: update the critic(s) by minimising mean w_i loss(y_i - Q(s_i, a_i))
         let critic_loss = self.critic_step(batch, weights, loss);
         self.critic_updates += 1;
-        // 14-15, on every policy_delay-th critic update: the actor by the sampled policy
-        // gradient, then every target network by a soft update
-        let mut actor_q = None;
-        if self
-            .critic_updates
-            .is_multiple_of(self.cfg.policy_delay as u64)
-        {
+        // 14-15 on every policy_delay-th critic update only (1 for DDPG, 2 for TD3)
+        let (mut actor_q, delay) = (None, self.cfg.policy_delay as u64);
+        if self.critic_updates.is_multiple_of(delay) {
+            // 14: update the actor by the sampled policy gradient
             actor_q = Some(self.actor_step(batch));
+            // 15: soft-update the target networks
             self.soft_update_targets();
         }
         UpdateOutcome {

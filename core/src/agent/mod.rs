@@ -5,6 +5,7 @@
 mod actor;
 mod config;
 mod critic;
+mod critic_weights;
 mod ddpg;
 mod field;
 mod learners;
