@@ -17,7 +17,7 @@ use crate::train::{
 /// Arguments of `auvtrack train`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// ddpg, per-ddpg or aerdpg.
+    /// The sampler: ddpg (uniform), per-ddpg, aerdpg or lap (with `--set agent.learner=td3`, TD3 under it).
     #[arg(long, value_parser = parse_algorithm, default_value = "ddpg")]
     algo: Algorithm,
     /// Target-motion probability.
