@@ -153,6 +153,11 @@ impl CellKey {
         })
     }
 
+    /// Whether the two cells' runs learn with the same learner (the paper's or TD3).
+    pub fn same_learner(&self, other: &CellKey) -> bool {
+        self.td3 == other.td3
+    }
+
     /// The algorithm's name in tables: the paper's (`PER DDPG`), or for a TD3 cell the
     /// learner and the sampler (`TD3 + PER`).
     pub fn algorithm_label(&self) -> String {

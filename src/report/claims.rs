@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use super::cells::{cells, CellColumns, CellKey, Setting};
+use super::cells::{cells, CellColumns, CellKey};
 use super::comparison::{
     decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
 };
@@ -380,15 +380,18 @@ fn improvement(
     Ok(format!("\n{md}"))
 }
 
-/// The cell of algorithm `a` with the same setting and p as `c`.
+/// The cell of algorithm `a` with the same setting, p and learner as `c`.
 fn same_cell<'a>(
     cells: &'a [CellRuns<'a>],
     c: &CellRuns,
     a: Algorithm,
 ) -> Option<&'a CellRuns<'a>> {
-    cells
-        .iter()
-        .find(|o| o.key.setting == c.key.setting && o.p == c.p && o.key.algorithm() == a)
+    cells.iter().find(|o| {
+        o.key.setting == c.key.setting
+            && o.p == c.p
+            && o.key.algorithm() == a
+            && o.key.same_learner(&c.key)
+    })
 }
 
 /// An empty table whose first columns name the cells' settings and p (and the algorithm, when
@@ -616,6 +619,7 @@ fn reference_cell<'a>(
                 .same_apart_from(&c.key.setting, &cfg.reference)
             && b.p == c.p
             && b.key.algorithm() == c.key.algorithm()
+            && b.key.same_learner(&c.key)
     })
 }
 
@@ -713,20 +717,22 @@ fn over_reference_across_p(
         .map(String::from),
     );
     t.csv_headers.extend(decision_csv_headers());
-    let mut done: Vec<(&Setting, Algorithm)> = Vec::new();
+    let mut done: Vec<&CellKey> = Vec::new();
     let mut rows = Vec::new();
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
-        let group = (&c.key.setting, c.key.algorithm());
-        if done.contains(&group) {
+        // One row per setting, algorithm and learner, over its p.
+        let same_group = |k: &CellKey| {
+            k.setting == c.key.setting
+                && k.algorithm() == c.key.algorithm()
+                && k.same_learner(&c.key)
+        };
+        if done.iter().any(|k| same_group(k)) {
             continue;
         }
-        done.push(group);
+        done.push(&c.key);
         let mut ps: Vec<f64> = Vec::new();
         let mut strata: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
-        for s in cells
-            .iter()
-            .filter(|s| s.key.setting == c.key.setting && s.key.algorithm() == group.1)
-        {
+        for s in cells.iter().filter(|s| same_group(&s.key)) {
             let Some(base) = reference_cell(cells, s, cfg) else {
                 continue;
             };

@@ -95,10 +95,12 @@ pub fn write(out: &std::path::Path, cells: &[SeedScores]) -> anyhow::Result<Stri
     });
     for c in firsts {
         for (a, b) in pairs.iter().filter(|(a, _)| *a == c.key.algorithm()) {
-            let Some(o) = cells
-                .iter()
-                .find(|o| o.key.setting == c.key.setting && o.p == c.p && o.key.algorithm() == *b)
-            else {
+            let Some(o) = cells.iter().find(|o| {
+                o.key.setting == c.key.setting
+                    && o.p == c.p
+                    && o.key.algorithm() == *b
+                    && o.key.same_learner(c.key)
+            }) else {
                 continue;
             };
             let (x, y): (Vec<f64>, Vec<f64>) = c
