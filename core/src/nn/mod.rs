@@ -6,6 +6,8 @@
 
 mod adam;
 mod aligned;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 pub mod bf16gemm;
 mod dense;
 mod mlp;

@@ -245,7 +245,7 @@ unsafe fn product_rows_avx512(
     (m, n, ldc): (usize, usize, usize),
     accumulate: bool,
 ) {
-    use super::bf16gemm::avx512_pack::transpose_registers;
+    use super::avx512::transpose_registers;
     use std::arch::x86_64::*;
     /// Columns of C whose chains share one pass over A.
     const COLS: usize = 4;

@@ -64,8 +64,6 @@ mod portable;
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests;
 
-#[cfg(target_arch = "x86_64")]
-pub(crate) use pack::avx512_pack;
 use pack::*;
 pub use packed::{PackedA, PackedB};
 
