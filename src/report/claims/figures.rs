@@ -1,0 +1,123 @@
+//! The figures of the claims: Kaplan-Meier curves of episodes to the threshold and
+//! performance profiles of the late-stage score, one panel per p.
+
+use std::path::Path;
+
+use super::CellRuns;
+use crate::report::figures::{color, palette, save, Axes, Band, Panel};
+use crate::report::stats::performance_profile;
+use crate::report::survival::{kaplan_meier, reached_by};
+use crate::report::ReportConfig;
+use crate::rng::RunRng;
+
+/// Kaplan-Meier curves (share of runs that have reached the threshold by each episode) and
+/// performance profiles (share of runs whose late-stage score exceeds tau), one panel per p.
+pub(super) fn figures(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<()> {
+    use rand::RngExt;
+    let mut ps: Vec<f64> = cells.iter().map(|c| c.p).collect();
+    ps.sort_by(f64::total_cmp);
+    ps.dedup();
+    let one_setting = cells.iter().all(|c| c.key.setting == cells[0].key.setting);
+    let colour = |i: usize, c: &CellRuns| {
+        if one_setting {
+            color(c.key.algorithm())
+        } else {
+            palette(i)
+        }
+    };
+    let longest = cells
+        .iter()
+        .flat_map(|c| c.times().into_iter().map(|t| t.length))
+        .max()
+        .unwrap_or(1);
+    let (lo_tau, hi_tau) = (-200.0, 0.0);
+    let taus: Vec<f64> = (0..=((hi_tau - lo_tau) as usize))
+        .map(|i| lo_tau + i as f64)
+        .collect();
+    let reps = cfg.bootstrap_reps.min(1000);
+    let (mut km_panels, mut profile_panels) = (Vec::new(), Vec::new());
+    for &p in &ps {
+        let (mut km_bands, mut profile_bands) = (Vec::new(), Vec::new());
+        for (i, c) in cells.iter().filter(|c| c.p == p).enumerate() {
+            let label = format!("{} (n={})", c.key.label(), c.runs.len());
+            let steps = kaplan_meier(&c.times());
+            km_bands.push(Band {
+                label: label.clone(),
+                color: colour(i, c),
+                points: (0..=longest)
+                    .map(|e| {
+                        let v = reached_by(&steps, e);
+                        (v, v, v)
+                    })
+                    .collect(),
+            });
+            let scores = c.scores();
+            let profile = performance_profile(&scores, &taus);
+            let boots: Vec<Vec<f64>> = (0..reps)
+                .map(|_| {
+                    let sample: Vec<f64> = (0..scores.len())
+                        .map(|_| scores[rng.random_range(0..scores.len())])
+                        .collect();
+                    performance_profile(&sample, &taus)
+                })
+                .collect();
+            let tail = (1.0 - cfg.confidence) / 2.0;
+            let points = (0..taus.len())
+                .map(|k| {
+                    let mut at: Vec<f64> = boots.iter().map(|b| b[k]).collect();
+                    at.sort_by(f64::total_cmp);
+                    (
+                        profile[k],
+                        crate::metrics::quantile(&at, tail),
+                        crate::metrics::quantile(&at, 1.0 - tail),
+                    )
+                })
+                .collect();
+            profile_bands.push(Band {
+                label,
+                color: colour(i, c),
+                points,
+            });
+        }
+        km_panels.push(Panel {
+            title: format!("p = {p}"),
+            bands: km_bands,
+        });
+        profile_panels.push(Panel {
+            title: format!("p = {p}"),
+            bands: profile_bands,
+        });
+    }
+    let km_label = format!("runs that reached {} (Kaplan-Meier)", cfg.threshold);
+    save(
+        &out.join("figures"),
+        "episodes_to_threshold",
+        &km_panels,
+        &Axes {
+            x_label: "episode",
+            x_step: 1.0,
+            x_origin: 0.0,
+            y_label: &km_label,
+            reference: Some(0.5),
+            y_limits: (0.0, 1.0),
+        },
+    )?;
+    save(
+        &out.join("figures"),
+        "performance_profile",
+        &profile_panels,
+        &Axes {
+            x_label: "tau (late-stage median R_f)",
+            x_step: 1.0,
+            x_origin: lo_tau,
+            y_label: "share of runs with score > tau",
+            reference: None,
+            y_limits: (0.0, 1.0),
+        },
+    )
+}

@@ -1,0 +1,106 @@
+//! `improvement`: the probability that a run of one algorithm has a higher late-stage score
+//! than a run of another in the same cell of the plan, and what the runs can decide of it.
+
+use std::path::Path;
+
+use super::{cell_table, same_cell, CellRuns};
+use crate::replay::Algorithm;
+use crate::report::comparison::{
+    decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
+};
+use crate::report::ReportConfig;
+use crate::rng::RunRng;
+
+/// The comparisons of the improvement table, (first, other): the paper's (AERDPG against
+/// DDPG and PER-DDPG), then LAP's against both and against AERDPG, where a plan has LAP.
+const COMPARISONS: [(Algorithm, Algorithm); 5] = [
+    (Algorithm::Aerdpg, Algorithm::Ddpg),
+    (Algorithm::Aerdpg, Algorithm::PerDdpg),
+    (Algorithm::Aerdpg, Algorithm::Lap),
+    (Algorithm::Lap, Algorithm::Ddpg),
+    (Algorithm::Lap, Algorithm::PerDdpg),
+];
+
+/// `improvement.{md,csv,tex}`: per setting and p, the probability that a run of one algorithm
+/// has a higher late-stage score than a run of another ([`COMPARISONS`]), and what it decides.
+pub(super) fn improvement(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let mut rows = Vec::new();
+    for c in cells {
+        for (_, other) in COMPARISONS.iter().filter(|(f, _)| *f == c.key.algorithm()) {
+            let Some(o) = same_cell(cells, c, *other) else {
+                continue;
+            };
+            rows.push((c, o, Improvement::of(&c.scores(), &o.scores(), cfg, rng)));
+        }
+    }
+    if rows.is_empty() {
+        return Ok(String::new());
+    }
+    // The paper's comparisons alone keep the paper's words (AERDPG against the other).
+    let only_aerdpg = rows
+        .iter()
+        .all(|(c, ..)| c.key.algorithm() == Algorithm::Aerdpg);
+    let first = if only_aerdpg { "AERDPG" } else { "the first" };
+    let (settings, mut t) = cell_table(cells, false);
+    if !only_aerdpg {
+        t.headers.push("first".to_string());
+        t.csv_headers.push("first".to_string());
+    }
+    t.headers.extend([
+        format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
+        format!("P({first} > the other) [{pct} CI]"),
+    ]);
+    t.headers.extend(decision_headers());
+    t.csv_headers
+        .extend(["other", "p_better", "p_better_ci_low", "p_better_ci_high"].map(String::from));
+    t.csv_headers.extend(decision_csv_headers());
+    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
+    let words = Words {
+        better: if only_aerdpg {
+            "AERDPG better"
+        } else {
+            "the first better"
+        },
+        worse: "the other better",
+    };
+    let decisions = Decisions::of(&family, words, cfg);
+    for ((c, o, i), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
+        let mut row = settings.pretty(&c.key, c.p);
+        let mut r = settings.raw(&c.key, c.p);
+        if !only_aerdpg {
+            row.push(c.key.algorithm_label());
+            r.push(c.key.algorithm().name().to_string());
+        }
+        row.extend([o.key.algorithm_label(), i.cell.clone()]);
+        row.extend(dp);
+        t.pretty.push(row);
+        r.push(o.key.algorithm().name().to_string());
+        r.extend(i.raw());
+        r.extend(dr);
+        t.raw.push(r);
+    }
+    let (x, run_of) = if only_aerdpg {
+        ("P(AERDPG > X)", "a run of AERDPG")
+    } else {
+        ("P(A > X)", "a run of the first algorithm A")
+    };
+    let intro = format!(
+        "# Probability of improvement\n\n{x}: the probability that {run_of} has a higher late-stage score \
+         (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
+         Mann-Whitney U statistic over n m). 0.5: no difference. {pct} percentile intervals from {} bootstrap resamples, \
+         each algorithm's runs resampled on their own. {}\n\n",
+        cfg.bootstrap_reps,
+        decisions_note(cfg, rows.len()),
+    );
+    let md = t.write_all(out, "improvement", &intro, "Probability of improvement")?;
+    Ok(format!("\n{md}"))
+}

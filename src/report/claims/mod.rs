@@ -1,0 +1,333 @@
+//! The statistics a reviewer asks of Table 2 (rliable, Agarwal et al. 2021, as the reference):
+//! per cell the mean and IQM of the late-stage score with stratified-bootstrap intervals,
+//! episodes to the threshold as Kaplan-Meier with censoring (its median and interval), the
+//! share of late collapses; per p and setting the probability that AERDPG improves on DDPG
+//! and on PER-DDPG; the Kaplan-Meier and performance-profile figures.
+
+mod figures;
+mod improvement;
+mod over_reference;
+mod verdicts;
+
+use std::path::Path;
+
+use super::cells::{cells, CellColumns, CellKey};
+use super::metrics::RunMetrics;
+use super::pairing::SeedScores;
+use super::runs::RunInfo;
+use super::stats::{bootstrap_ci, iqm, mean};
+use super::survival::{km_median, Time};
+use super::table::{pretty, raw, Table};
+use super::ReportConfig;
+use crate::experiment::RunState;
+use crate::replay::Algorithm;
+use crate::rng::RunRng;
+use figures::figures;
+use improvement::improvement;
+use over_reference::over_reference;
+use verdicts::verdicts;
+
+/// One cell's finished runs with their metrics.
+struct CellRuns<'a> {
+    key: CellKey,
+    p: f64,
+    runs: Vec<(&'a RunInfo, RunMetrics)>,
+}
+
+fn failed(r: &RunInfo) -> bool {
+    matches!(r.state, RunState::Failed(_))
+}
+
+impl CellRuns<'_> {
+    /// The late-stage score of every run; a failed (diverged) run scores worst of all.
+    fn scores(&self) -> Vec<f64> {
+        self.runs
+            .iter()
+            .map(|(r, m)| {
+                if failed(r) {
+                    f64::NEG_INFINITY
+                } else {
+                    m.late_median
+                }
+            })
+            .collect()
+    }
+
+    /// The scores of the finished runs, for the mean and IQM.
+    fn finished_scores(&self) -> Vec<f64> {
+        self.scores()
+            .into_iter()
+            .filter(|s| s.is_finite())
+            .collect()
+    }
+
+    /// Time to the threshold, a failed run censored where it stopped.
+    fn times(&self) -> Vec<Time> {
+        self.runs
+            .iter()
+            .map(|(_, m)| Time {
+                event: m.episodes_to_threshold,
+                length: m.episodes,
+            })
+            .collect()
+    }
+
+    /// Late collapses: a run that had learned and then fell, or diverged.
+    fn collapses(&self, s: super::metrics::MetricSettings) -> usize {
+        self.runs
+            .iter()
+            .filter(|(r, m)| m.collapsed(s) || (failed(r) && m.episodes_to_threshold.is_some()))
+            .count()
+    }
+}
+
+fn finished<'a>(runs: &'a [RunInfo], metrics: &[(String, RunMetrics)]) -> Vec<CellRuns<'a>> {
+    cells(runs)
+        .into_iter()
+        .filter_map(|(key, members)| {
+            let done: Vec<(&RunInfo, RunMetrics)> = members
+                .into_iter()
+                .filter(|r| r.state == RunState::Done || failed(r))
+                .filter_map(|r| {
+                    let m = metrics.iter().find(|(id, _)| *id == r.id)?.1;
+                    Some((r, m))
+                })
+                .collect();
+            let p = done.first()?.0.config.as_ref()?.env.p;
+            Some(CellRuns { key, p, runs: done })
+        })
+        .collect()
+}
+
+/// The KM median's bootstrap interval (resampling the cell's runs); `None` bounds mean "not
+/// reached by half the runs within their length".
+fn km_median_ci(
+    times: &[Time],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> (Option<usize>, Option<usize>) {
+    use rand::RngExt;
+    let reps = cfg.bootstrap_reps.min(2000);
+    if times.is_empty() || reps == 0 {
+        return (None, None);
+    }
+    let mut medians: Vec<f64> = (0..reps)
+        .map(|_| {
+            let sample: Vec<Time> = (0..times.len())
+                .map(|_| times[rng.random_range(0..times.len())])
+                .collect();
+            km_median(&sample).map_or(f64::INFINITY, |e| e as f64)
+        })
+        .collect();
+    medians.sort_by(f64::total_cmp);
+    let tail = (1.0 - cfg.confidence) / 2.0;
+    let q = |f: f64| {
+        let v = medians[((f * (reps - 1) as f64).round() as usize).min(reps - 1)];
+        v.is_finite().then_some(v as usize)
+    };
+    (q(tail), q(1.0 - tail))
+}
+
+fn episodes_text(e: Option<usize>) -> String {
+    e.map_or("not reached".into(), |e| e.to_string())
+}
+
+/// Writes `statistics`, `improvement`, `verdicts` and, with `report.reference` set,
+/// `over_reference` and `over_reference_across_p` (each as `.md`, `.csv` and `.tex`), and the
+/// figures `episodes_to_threshold` and `performance_profile` into `out`; returns the Markdown.
+pub fn write(
+    out: &Path,
+    runs: &[RunInfo],
+    metrics: &[(String, RunMetrics)],
+    cfg: &ReportConfig,
+) -> anyhow::Result<String> {
+    let cells = finished(runs, metrics);
+    if cells.is_empty() {
+        return Ok(String::new());
+    }
+    let s = cfg.metrics();
+    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let columns = CellColumns::of(&keys, true);
+
+    // Per cell.
+    let mut t = Table {
+        headers: columns.headers(),
+        csv_headers: columns.csv_headers(),
+        ..Table::default()
+    };
+    t.headers.extend([
+        "runs".to_string(),
+        format!("late-stage score, mean [{pct} CI]"),
+        format!("IQM [{pct} CI]"),
+        format!(
+            "episodes to {} (Kaplan-Meier median [{pct} CI])",
+            cfg.threshold
+        ),
+        "reached".into(),
+        "late collapses".into(),
+    ]);
+    t.csv_headers.extend(
+        [
+            "runs",
+            "score_mean",
+            "score_mean_ci_low",
+            "score_mean_ci_high",
+            "score_iqm",
+            "score_iqm_ci_low",
+            "score_iqm_ci_high",
+            "km_median_episodes",
+            "km_median_ci_low",
+            "km_median_ci_high",
+            "reached",
+            "late_collapses",
+        ]
+        .map(String::from),
+    );
+    for c in &cells {
+        let scores = c.finished_scores();
+        let (mlo, mhi) = bootstrap_ci(&scores, mean, cfg.bootstrap_reps, cfg.confidence, &mut rng);
+        let (ilo, ihi) = bootstrap_ci(&scores, iqm, cfg.bootstrap_reps, cfg.confidence, &mut rng);
+        let times = c.times();
+        let median = km_median(&times);
+        let (klo, khi) = km_median_ci(&times, cfg, &mut rng);
+        let reached = c
+            .runs
+            .iter()
+            .filter(|(_, m)| m.episodes_to_threshold.is_some())
+            .count();
+        let collapses = c.collapses(s);
+        let n = c.runs.len();
+        let mut row = columns.pretty(&c.key, c.p);
+        row.extend([
+            n.to_string(),
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(mean(&scores)), 2),
+                pretty(Some(mlo), 2),
+                pretty(Some(mhi), 2)
+            ),
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(iqm(&scores)), 2),
+                pretty(Some(ilo), 2),
+                pretty(Some(ihi), 2)
+            ),
+            format!(
+                "{} [{}, {}]",
+                episodes_text(median),
+                episodes_text(klo),
+                episodes_text(khi)
+            ),
+            format!("{reached}/{n}"),
+            format!("{collapses}/{n}"),
+        ]);
+        t.pretty.push(row);
+        let opt = |e: Option<usize>| e.map_or(String::new(), |e| e.to_string());
+        let mut r = columns.raw(&c.key, c.p);
+        r.extend([
+            n.to_string(),
+            raw(Some(mean(&scores))),
+            raw(Some(mlo)),
+            raw(Some(mhi)),
+            raw(Some(iqm(&scores))),
+            raw(Some(ilo)),
+            raw(Some(ihi)),
+            opt(median),
+            opt(klo),
+            opt(khi),
+            reached.to_string(),
+            collapses.to_string(),
+        ]);
+        t.raw.push(r);
+    }
+    let lengths: Vec<usize> = cells
+        .iter()
+        .flat_map(|c| c.times().into_iter().map(|t| t.length))
+        .collect();
+    let intro = format!(
+        "# Statistics of the runs\n\nLate-stage score: the median R_f of each run over the late stage ({}). Across runs: mean and \
+         IQM with {pct} percentile intervals from {} bootstrap resamples of the cell's runs (rliable's stratified bootstrap, one \
+         stratum per cell). Episodes to {}: Kaplan-Meier over the cell's runs, the first episode whose trailing {}-episode mean of \
+         R_f reaches it, with runs that never reach it censored at their length (a diverged run where it stopped); the median is the first episode by which half the \
+         runs are estimated to have reached it (\"not reached\": half never did), its interval from {} resamples. A late collapse: \
+         a run that reached {} and whose trailing mean then fell below {} in the late stage, or that diverged after reaching it. \
+         Runs: finished and failed; the mean and IQM are over the finished ones, and a failed run scores worst in the probabilities \
+         of improvement and the performance profile.\n\n",
+        cfg.late_stage_text(&lengths),
+        cfg.bootstrap_reps,
+        cfg.threshold,
+        cfg.window,
+        cfg.bootstrap_reps.min(2000),
+        cfg.threshold,
+        cfg.collapse_below,
+    );
+    let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
+
+    // AERDPG against the others, per setting and p.
+    md += &improvement(out, &cells, cfg, &mut rng)?;
+    md += &verdicts(out, &cells, cfg, &mut rng)?;
+    let seeds: Vec<SeedScores> = cells
+        .iter()
+        .map(|c| SeedScores {
+            key: &c.key,
+            p: c.p,
+            scores: c
+                .runs
+                .iter()
+                .zip(c.scores())
+                .filter_map(|((r, _), s)| Some((r.config.as_ref()?.seed, s)))
+                .collect(),
+        })
+        .collect();
+    md += &super::pairing::write(out, &seeds)?;
+    // Tables this report does not write are removed, lest an earlier report's be read as its.
+    remove_tables(out, &["over_reference", "over_reference_across_p"])?;
+    if !cfg.reference.is_empty() {
+        md += &over_reference(out, &cells, cfg, &mut rng)?;
+    }
+    figures(out, &cells, cfg, &mut rng)?;
+    Ok(md)
+}
+
+/// The cell of algorithm `a` with the same setting, p and learner as `c`.
+fn same_cell<'a>(
+    cells: &'a [CellRuns<'a>],
+    c: &CellRuns,
+    a: Algorithm,
+) -> Option<&'a CellRuns<'a>> {
+    cells.iter().find(|o| {
+        o.key.setting == c.key.setting
+            && o.p == c.p
+            && o.key.algorithm() == a
+            && o.key.same_learner(&c.key)
+    })
+}
+
+/// An empty table whose first columns name the cells' settings and p (and the algorithm, when
+/// `algorithm`).
+fn cell_table(cells: &[CellRuns], algorithm: bool) -> (CellColumns, Table) {
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    table_with(CellColumns::of(&keys, algorithm))
+}
+
+/// An empty table whose first columns are `columns`.
+fn table_with(columns: CellColumns) -> (CellColumns, Table) {
+    let t = Table {
+        headers: columns.headers(),
+        csv_headers: columns.csv_headers(),
+        ..Table::default()
+    };
+    (columns, t)
+}
+
+/// Removes the `.md`, `.csv` and `.tex` of each table `stem` from `out`, where they exist.
+fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
+    for stem in stems {
+        for ext in ["md", "csv", "tex"] {
+            crate::fsutil::remove_if_exists(&out.join(format!("{stem}.{ext}")))?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,200 @@
+//! `over_reference` and `over_reference_across_p`: every setting against the reference
+//! setting (`report.reference`), per p and averaged over p.
+
+use std::path::Path;
+
+use super::{cell_table, table_with, CellRuns};
+use crate::report::cells::{CellColumns, CellKey};
+use crate::report::comparison::{
+    decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
+};
+use crate::report::ReportConfig;
+use crate::rng::RunRng;
+
+/// The cell of the reference setting (`report.reference`) that `c` is compared with: same
+/// algorithm, same p, same everything but the reference's key.
+fn reference_cell<'a>(
+    cells: &'a [CellRuns<'a>],
+    c: &CellRuns,
+    cfg: &ReportConfig,
+) -> Option<&'a CellRuns<'a>> {
+    cells.iter().find(|b| {
+        b.key.setting.is(&cfg.reference)
+            && b.key
+                .setting
+                .same_apart_from(&c.key.setting, &cfg.reference)
+            && b.p == c.p
+            && b.key.algorithm() == c.key.algorithm()
+            && b.key.same_learner(&c.key)
+    })
+}
+
+/// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
+/// setting scores higher than a run of the reference setting (`report.reference`).
+pub(super) fn over_reference(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let (columns, mut t) = cell_table(cells, true);
+    t.headers
+        .push(format!("P(setting > {}) [{pct} CI]", cfg.reference));
+    t.headers.extend(decision_headers());
+    t.csv_headers
+        .extend(["poi_over_reference", "ci_low", "ci_high"].map(String::from));
+    t.csv_headers.extend(decision_csv_headers());
+    let mut rows = Vec::new();
+    for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
+        let Some(base) = reference_cell(cells, c, cfg) else {
+            continue;
+        };
+        rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg, rng)));
+    }
+    let family: Vec<&Improvement> = rows.iter().map(|(_, i)| i).collect();
+    let decisions = Decisions::of(&family, SETTING_WORDS, cfg);
+    for ((c, i), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
+        let mut row = columns.pretty(&c.key, c.p);
+        row.push(i.cell.clone());
+        row.extend(dp);
+        t.pretty.push(row);
+        let mut r = columns.raw(&c.key, c.p);
+        r.extend(i.raw());
+        r.extend(dr);
+        t.raw.push(r);
+    }
+    // A reference that names nothing was refused before (`with_reference_checked`); here only
+    // the other settings may have no finished run yet.
+    if t.pretty.is_empty() {
+        return Ok(String::new());
+    }
+    let intro = format!(
+        "\n# Probability of improvement over {}\n\nP(setting > reference): the probability that a run of the \
+         setting has a higher late-stage score than a run of the reference setting, same algorithm and p (ties one half); \
+         {pct} percentile intervals from {} bootstrap resamples, each setting's runs resampled on their own. Every \
+         comparison here shares the reference's runs: a lucky or unlucky reference moves them all together, which the \
+         family-wise column allows for. {}\n\n",
+        cfg.reference,
+        cfg.bootstrap_reps,
+        decisions_note(cfg, rows.len()),
+    );
+    let mut md = t.write_all(
+        out,
+        "over_reference",
+        &intro,
+        "Probability of improvement over the reference",
+    )?;
+    md += &over_reference_across_p(out, cells, cfg, rng)?;
+    Ok(md)
+}
+
+/// `over_reference_across_p.{md,csv,tex}`: per algorithm and setting measured at two or more
+/// p, the probability of improvement over the reference averaged over those p, with a
+/// stratified-bootstrap interval (rliable's aggregate across tasks). With 5 seeds a cell one
+/// p rarely decides; three p together are 15 runs a side, and each p weighs the same however
+/// hard it is. Nothing is written for a sweep at a single p.
+pub(super) fn over_reference_across_p(
+    out: &Path,
+    cells: &[CellRuns],
+    cfg: &ReportConfig,
+    rng: &mut RunRng,
+) -> anyhow::Result<String> {
+    let pct = format!("{:.0} %", cfg.confidence * 100.0);
+    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
+    let (columns, mut t) = table_with(CellColumns::of(&keys, true).without_p());
+    t.headers.extend([
+        "p".to_string(),
+        format!("average P(setting > {}) [{pct} CI]", cfg.reference),
+    ]);
+    t.headers.extend(decision_headers());
+    t.csv_headers.extend(
+        [
+            "p_values",
+            "runs_setting",
+            "runs_reference",
+            "average_poi_over_reference",
+            "ci_low",
+            "ci_high",
+        ]
+        .map(String::from),
+    );
+    t.csv_headers.extend(decision_csv_headers());
+    let mut done: Vec<&CellKey> = Vec::new();
+    let mut rows = Vec::new();
+    for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
+        // One row per setting, algorithm and learner, over its p.
+        let same_group = |k: &CellKey| {
+            k.setting == c.key.setting
+                && k.algorithm() == c.key.algorithm()
+                && k.same_learner(&c.key)
+        };
+        if done.iter().any(|k| same_group(k)) {
+            continue;
+        }
+        done.push(&c.key);
+        let mut ps: Vec<f64> = Vec::new();
+        let mut strata: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+        for s in cells.iter().filter(|s| same_group(&s.key)) {
+            let Some(base) = reference_cell(cells, s, cfg) else {
+                continue;
+            };
+            ps.push(s.p);
+            strata.push((s.scores(), base.scores()));
+        }
+        if strata.len() < 2 {
+            continue;
+        }
+        rows.push((c, ps, Improvement::across(&strata, cfg, rng)));
+    }
+    if rows.is_empty() {
+        return Ok(String::new());
+    }
+    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
+    let decisions = Decisions::of(&family, SETTING_WORDS, cfg);
+    for ((c, ps, i), (dp, dr)) in rows
+        .iter()
+        .zip(decisions.pretty.into_iter().zip(decisions.raw))
+    {
+        let p_text = |sep: &str| {
+            ps.iter()
+                .map(|p| p.to_string())
+                .collect::<Vec<_>>()
+                .join(sep)
+        };
+        let mut row = columns.setting_pretty(&c.key);
+        row.extend([p_text(", "), i.cell.clone()]);
+        row.extend(dp);
+        t.pretty.push(row);
+        let (n, m) = i.runs();
+        let mut r = columns.setting_raw(&c.key);
+        r.extend([p_text(";"), n.to_string(), m.to_string()]);
+        r.extend(i.raw());
+        r.extend(dr);
+        t.raw.push(r);
+    }
+    let intro = format!(
+        "\n# Probability of improvement over {}, across p\n\nThe probability of improvement of the table above \
+         (late-stage score, same algorithm and p, ties one half) averaged over the values of p at which both the setting \
+         and the reference ran, each p weighing the same (rliable's average probability of improvement across tasks). \
+         {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. {}\n\n",
+        cfg.reference,
+        cfg.bootstrap_reps,
+        decisions_note(cfg, rows.len()),
+    );
+    Ok(t.write_all(
+        out,
+        "over_reference_across_p",
+        &intro,
+        "Probability of improvement over the reference, across p",
+    )?)
+}
+
+/// How the comparisons with the reference word their verdicts.
+const SETTING_WORDS: Words = Words {
+    better: "better than the reference",
+    worse: "behind the reference",
+};
