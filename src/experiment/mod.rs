@@ -3,6 +3,8 @@
 pub mod checkpoint;
 pub mod deadline;
 pub mod plan;
+pub mod provenance;
+pub mod recorded;
 pub mod run_dir;
 pub mod runner;
 pub mod shard;

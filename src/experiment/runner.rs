@@ -1,6 +1,8 @@
 //! Running planned runs in parallel: one run per rayon task, each single-threaded, with
 //! progress, resume (DONE runs are skipped, partial ones redone) and failure isolation.
 
+pub use super::provenance::{checkpoint_maker, code_version};
+pub use super::recorded::{read_recorded, RecordedRun};
 use super::run_dir as run_file;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -105,57 +107,6 @@ fn next_checkpoint(cfg: &Config, from: usize) -> usize {
 /// Seconds of work a worker needs per training episode besides its updates (environment,
 /// acting, recording), measured: well under 1 % of an episode with 200 updates.
 const EPISODE_OVERHEAD_SECS: f64 = 0.004;
-
-/// The code that produced a run: crate version, git commit, the git tree of its sources, the
-/// build's target features and the CPU features that pick kernels at run time
-/// (matrixmultiply's GEMM, the bf16 GEMM).
-pub fn code_version() -> serde_json::Value {
-    #[cfg(target_arch = "x86_64")]
-    let cpu: Vec<&str> = [
-        ("avx2", std::arch::is_x86_feature_detected!("avx2")),
-        ("fma", std::arch::is_x86_feature_detected!("fma")),
-        ("avx512f", std::arch::is_x86_feature_detected!("avx512f")),
-    ]
-    .into_iter()
-    .filter_map(|(n, on)| on.then_some(n))
-    .collect();
-    #[cfg(not(target_arch = "x86_64"))]
-    let cpu: Vec<&str> = Vec::new();
-    let features: Vec<&str> = [
-        ("avx2", cfg!(target_feature = "avx2")),
-        ("fma", cfg!(target_feature = "fma")),
-        ("avx512f", cfg!(target_feature = "avx512f")),
-        ("avx512bw", cfg!(target_feature = "avx512bw")),
-        ("avx512vl", cfg!(target_feature = "avx512vl")),
-        ("avx512bf16", cfg!(target_feature = "avx512bf16")),
-    ]
-    .into_iter()
-    .filter_map(|(n, on)| on.then_some(n))
-    .collect();
-    json!({
-        "crate": env!("CARGO_PKG_VERSION"),
-        "git": option_env!("AUVTRACK_GIT").unwrap_or("unknown"),
-        "sources": option_env!("AUVTRACK_SOURCES").unwrap_or("unknown"),
-        "target_features": features,
-        "cpu_features": cpu,
-        "flush_denormals": true,
-        // Where a bf16 run's large products ran (the same numbers either way).
-        "bf16_gemm": if crate::nn::bf16gemm::amx_available() { "amx" } else { "portable" },
-    })
-}
-
-/// What a checkpoint must have been written by to be resumed: [`code_version`] without the
-/// commit, since the same sources committed again (with new results, say) compute the same;
-/// with it when the build could not name its sources (no git, a read-only repository).
-pub fn checkpoint_maker() -> String {
-    let mut v = code_version();
-    if option_env!("AUVTRACK_SOURCES").is_some() {
-        if let Some(fields) = v.as_object_mut() {
-            fields.remove("git");
-        }
-    }
-    v.to_string()
-}
 
 /// Forwards to the MCAP writer, collects the curve, writes checkpoints and reports progress.
 struct RunRecorder<'a> {
@@ -596,47 +547,6 @@ pub fn run_all(
 /// `results/<experiment>` under `results`.
 pub fn experiment_dir(results: &Path, experiment: &str) -> PathBuf {
     results.join(experiment)
-}
-
-/// A sealed run as its `config.json` describes it: enough to run it again.
-#[derive(Debug, Clone)]
-pub struct RecordedRun {
-    /// The run (id, config, variant, cell).
-    pub run: PlannedRun,
-    /// The experiment it belongs to.
-    pub experiment: String,
-}
-
-/// Reads `config.json` of the run directory `dir`, checking that the config it holds still
-/// gives the run's id.
-pub fn read_recorded(dir: &Path) -> anyhow::Result<RecordedRun> {
-    let path = dir.join(run_file::CONFIG);
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let meta: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let config: Config = serde_json::from_value(meta["config"].clone())
-        .with_context(|| format!("{}: `config` is no valid config", path.display()))?;
-    let id = meta["id"].as_str().unwrap_or_default().to_string();
-    let derived = super::plan::run_id(&config);
-    anyhow::ensure!(
-        id == derived,
-        "{}: its config gives run id {derived}, not the recorded {id}",
-        path.display()
-    );
-    let cell = meta["cell"]
-        .as_object()
-        .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
-        .unwrap_or_default();
-    Ok(RecordedRun {
-        run: PlannedRun {
-            id,
-            config,
-            variant: meta["variant"].as_str().map(str::to_string),
-            cell,
-        },
-        experiment: meta["experiment"].as_str().unwrap_or_default().to_string(),
-    })
 }
 
 /// Runs `recorded` from scratch into `dir`, exactly as a sweep would (no checkpoint kept).
