@@ -64,10 +64,10 @@ impl<T: Real> CriticWeights<T> {
             let _packed = enter(&self.packs, Which::Online, &self.params);
             critic.forward(&self.params, &batch.states, &batch.actions, buf);
             td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
-            let n = td.len();
+            let batch_loss = loss_of.for_batch::<T>(td.len());
             for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
                 let w = weights.map_or(T::one(), |w| w[i]);
-                let (l, grad) = loss_of.of(delta, w, n);
+                let (l, grad) = batch_loss.of(delta, w);
                 loss += l.as_f64();
                 *dq = grad;
             }

@@ -18,34 +18,57 @@ pub enum CriticLoss {
 }
 
 impl CriticLoss {
-    /// `(loss, dloss/dQ)` of one sample of weight `w` in a batch of `n` (the mean's share),
-    /// at TD error `delta`.
-    pub fn of<T: Real>(self, delta: T, w: T, n: usize) -> (T, T) {
-        match self {
-            CriticLoss::Squared => {
-                // The factors in this order give the bytes DDPG always computed.
-                let two_over_n = T::of_f64(2.0) * T::of_f64(1.0 / n as f64);
-                (w * delta * delta, -two_over_n * w * delta)
-            }
-            CriticLoss::Huber { threshold } => {
-                let k = T::of_f64(threshold);
-                let inv_n = T::of_f64(1.0 / n as f64);
-                let a = delta.abs();
-                let half = T::of_f64(0.5);
-                let loss = if a <= k {
-                    half * delta * delta
-                } else {
-                    k * (a - half * k)
-                };
-                let clipped = if delta > k {
-                    k
-                } else if delta < -k {
-                    -k
-                } else {
-                    delta
-                };
-                (w * loss, -inv_n * w * clipped)
-            }
+    /// This loss over a batch of `n` (each sample's share of the mean), its constants computed
+    /// once for the batch.
+    pub fn for_batch<T: Real>(self, n: usize) -> BatchLoss<T> {
+        let scale = match self {
+            // The factors in this order give the bytes DDPG always computed.
+            CriticLoss::Squared => T::of_f64(2.0) * T::of_f64(1.0 / n as f64),
+            CriticLoss::Huber { .. } => T::of_f64(1.0 / n as f64),
+        };
+        let threshold = match self {
+            CriticLoss::Squared => T::zero(),
+            CriticLoss::Huber { threshold } => T::of_f64(threshold),
+        };
+        BatchLoss {
+            huber: matches!(self, CriticLoss::Huber { .. }),
+            scale,
+            threshold,
         }
+    }
+}
+
+/// A [`CriticLoss`] over one batch.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchLoss<T> {
+    huber: bool,
+    /// 2 / n for the squared error, 1 / n for Huber.
+    scale: T,
+    /// Huber's k.
+    threshold: T,
+}
+
+impl<T: Real> BatchLoss<T> {
+    /// `(loss, dloss/dQ)` of one sample of weight `w` at TD error `delta`.
+    pub fn of(&self, delta: T, w: T) -> (T, T) {
+        if !self.huber {
+            return (w * delta * delta, -self.scale * w * delta);
+        }
+        let k = self.threshold;
+        let a = delta.abs();
+        let half = T::of_f64(0.5);
+        let loss = if a <= k {
+            half * delta * delta
+        } else {
+            k * (a - half * k)
+        };
+        let clipped = if delta > k {
+            k
+        } else if delta < -k {
+            -k
+        } else {
+            delta
+        };
+        (w * loss, -self.scale * w * clipped)
     }
 }

@@ -51,8 +51,9 @@ impl Sampler for Lap {
 
     fn sample(&mut self, len: usize, rng: &mut dyn Rng, indices: &mut [usize]) {
         // Independent draws, as LAP-PAL's buffer makes them (PER's are stratified).
+        let by_priority = self.priorities.total() > 0.0;
         for i in indices.iter_mut() {
-            *i = if self.priorities.total() > 0.0 {
+            *i = if by_priority {
                 self.priorities.draw(rng)
             } else {
                 rng.random_range(0..len)
