@@ -34,7 +34,12 @@ fn toml_value(text: &str) -> Option<toml::Value> {
 /// Parses an override's text as a TOML value (`0.5`, `true`, `[1, 2]`, `"x"`); a bare word
 /// that is no TOML value is taken as a string (`--set algorithm=aerdpg`).
 pub fn parse_value(text: &str) -> Value {
-    toml_value(text)
+    as_json(text, toml_value(text))
+}
+
+/// The JSON of `parsed` (what `text` spells as TOML), or `text` as a string.
+fn as_json(text: &str, parsed: Option<toml::Value>) -> Value {
+    parsed
         .and_then(|v| serde_json::to_value(v).ok())
         .unwrap_or_else(|| Value::String(text.to_string()))
 }
@@ -55,7 +60,7 @@ pub fn parse_setting(key: &str, text: &str) -> Result<Value, ConfigError> {
             key,
             format!("got {text}; allowed: finite numbers only (no inf or nan)"),
         )),
-        _ => Ok(parse_value(text)),
+        parsed => Ok(as_json(text, parsed)),
     }
 }
 
