@@ -1,6 +1,6 @@
 //! Dense layers against naive loops, at shapes below and above nalgebra's GEMM threshold.
 
-use auvtrack::nn::{Activation, Dense};
+use auvtrack::nn::{Activation, Dense, Products, Weights};
 
 fn naive_forward(layer: &Dense, p: &[f64], x: &[f64], batch: usize) -> Vec<f64> {
     let (o, i) = (layer.outputs, layer.inputs());
@@ -38,7 +38,8 @@ fn forward_and_backward_match_naive_loops() {
             .map(|k| ((k * 13 % 11) as f64 - 5.0) / 7.0)
             .collect();
         let mut y = vec![0.0; o * batch];
-        layer.forward(&p, &[&x], &mut y, batch);
+        let mut products = Products::default();
+        layer.forward(Weights::from(&p), &[&x], &mut y, batch, &mut products);
         let want = naive_forward(&layer, &p, &x, batch);
         for (a, b) in y.iter().zip(&want) {
             assert!((a - b).abs() < 1e-12, "forward {o}x{i}x{batch}");
@@ -48,13 +49,14 @@ fn forward_and_backward_match_naive_loops() {
         let mut g = vec![0.0; n];
         let mut dx = vec![0.0; i * batch];
         layer.backward(
-            &p,
+            Weights::from(&p),
             &[&x],
             &y,
             &mut dy,
             Some(&mut g),
             &mut [Some(&mut dx)],
             batch,
+            &mut products,
         );
         // Naive: dz = dy (1 - y^2); dW = dz x^T; db = sum dz; dx = W^T dz.
         let dz: Vec<f64> = dy0.iter().zip(&y).map(|(d, v)| d * (1.0 - v * v)).collect();

@@ -72,16 +72,14 @@ fn errors(precision: Precision) -> (f64, f64) {
         CriticLoss::Squared,
         &mut ChaCha8Rng::seed_from_u64(0),
     );
+    let cfg = AgentConfig { precision, ..cfg };
     let mut learner = Ddpg::<f32>::new(cfg, &mut ChaCha8Rng::seed_from_u64(1));
-    {
-        let _mode = precision.enable();
-        learner.update(
-            &b32,
-            None,
-            CriticLoss::Squared,
-            &mut ChaCha8Rng::seed_from_u64(0),
-        );
-    }
+    learner.update(
+        &b32,
+        None,
+        CriticLoss::Squared,
+        &mut ChaCha8Rng::seed_from_u64(0),
+    );
     let (ga, gc) = learner.gradients();
     let (ra, rc) = reference.gradients();
     (relative_error(ga, ra), relative_error(gc, rc))
@@ -113,9 +111,9 @@ fn bf16_gradients_are_within_bf16s_precision_of_f64_and_f32_is_far_closer() {
 /// hidden layer 3 times, the critic's two joint blocks 9 times counting its target's), and 6 more for a twin.
 #[test]
 fn packed_weights_refreshed_by_adam_equal_fresh_packs_and_serve_every_large_product() {
-    let _bf16 = Precision::Bf16.enable();
     for twin in [false, true] {
         let cfg = AgentConfig {
+            precision: Precision::Bf16,
             actor_optimizer: AdamConfig::default(),
             critic_optimizer: AdamConfig::default(),
             twin_critics: twin,
@@ -125,14 +123,14 @@ fn packed_weights_refreshed_by_adam_equal_fresh_packs_and_serve_every_large_prod
         let mut kept = Ddpg::<f32>::new(cfg.clone(), &mut ChaCha8Rng::seed_from_u64(3));
         let mut fresh = Ddpg::<f32>::new(cfg, &mut ChaCha8Rng::seed_from_u64(3));
         for _ in 0..5 {
-            let before = auvtrack_core::nn::products_using_packs();
+            let before = kept.packs_used();
             kept.update(
                 &b32,
                 None,
                 CriticLoss::Squared,
                 &mut ChaCha8Rng::seed_from_u64(0),
             );
-            let used = auvtrack_core::nn::products_using_packs() - before;
+            let used = kept.packs_used() - before;
             assert_eq!(used, if twin { 12 + 6 } else { 12 }, "twin {twin}");
             // params_mut drops the packs: the next update packs every matrix afresh.
             fresh.params_mut();

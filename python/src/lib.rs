@@ -353,6 +353,9 @@ fn config_keys() -> Vec<String> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // The process's bf16 kernel, chosen once at import (see auvtrack_core::nn::bf16gemm).
+    use auvtrack_core::nn::bf16gemm::{amx_allowed_by, choose_amx, NO_AMX_VAR};
+    choose_amx(amx_allowed_by(std::env::var_os(NO_AMX_VAR).as_deref()));
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
     m.add_function(wrap_pyfunction!(pd_action, m)?)?;

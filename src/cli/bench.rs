@@ -111,7 +111,6 @@ fn learner(cfg: &Config) -> (Ddpg<f32>, Batch<f32>) {
 /// Updates per second (median of `reps` blocks of `updates`) and FLOPs per update.
 pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, Vec<f64>) {
     let _fp = FlushDenormals::enable();
-    let _precision = cfg.agent.precision.enable();
     let (mut agent, batch) = learner(cfg);
     let loss = cfg.algorithm.sampler(&cfg.replay, 1).loss();
     let mut noise = stream(cfg.seed, Stream::TargetNoise);
@@ -313,7 +312,7 @@ pub type GemmRate = ((usize, usize, usize), f64, f64, f64);
 /// The rates for the update's shapes, and the microseconds of packing a 256 x 256 operand.
 pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
     use crate::nn::bf16gemm::{amx_available, gemm_bf16_amx, gemm_bf16_portable, PackedA, PackedB};
-    use crate::nn::{Real, Strided};
+    use crate::nn::{Products, Real, Strided};
     let amx = amx_available();
     let data = |n: usize, seed: u64| -> Vec<f32> {
         let mut rng = stream(seed, Stream::Init);
@@ -349,6 +348,8 @@ pub fn gemm_rates(reps: usize) -> (Vec<GemmRate>, f64) {
             // SAFETY: row-major m x k, k x n and m x n buffers of exactly these sizes.
             let sgemm = gflops(per_call(reps, || unsafe {
                 f32::gemm_raw(
+                    &mut Products::default(),
+                    None,
                     1.0,
                     Strided::new(x.as_ptr(), (m, k), (k, 1)),
                     Strided::new(y.as_ptr(), (k, n), (n, 1)),
@@ -376,7 +377,7 @@ pub type SmallRate = (&'static str, (usize, usize, usize), f64, f64);
 /// The layers' small f32 products: GFLOP/s of `Real::gemm_raw` (the direct kernel) and of
 /// matrixmultiply on the same operands.
 pub fn small_rates(reps: usize) -> Vec<SmallRate> {
-    use crate::nn::{AlignedVec, Real, Strided};
+    use crate::nn::{AlignedVec, Products, Real, Strided};
     let shapes: [SmallShape; 5] = [
         (
             "input layer forward",
@@ -421,6 +422,8 @@ pub fn small_rates(reps: usize) -> Vec<SmallRate> {
             // SAFETY (both): the operands were allocated with these shapes and strides.
             let direct = per_call(reps, || unsafe {
                 f32::gemm_raw(
+                    &mut Products::default(),
+                    None,
                     1.0,
                     Strided::new(a.as_ptr(), (m, k), sa),
                     Strided::new(b.as_ptr(), (k, n), sb),

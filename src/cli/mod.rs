@@ -149,7 +149,8 @@ pub(crate) fn config_with(overrides: &[String]) -> Result<Config, UsageError> {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     // Linux grants AMX's tile state per process; ask before any worker thread exists.
-    crate::nn::bf16gemm::amx_available();
+    use crate::nn::bf16gemm::{amx_allowed_by, choose_amx, NO_AMX_VAR};
+    choose_amx(amx_allowed_by(std::env::var_os(NO_AMX_VAR).as_deref()));
     match cli.command {
         Command::Eval(args) => eval::run(args),
         Command::Train(args) => train::run(args),

@@ -2,7 +2,7 @@
 //! and a linear output. Either branch may be empty, which gives concat(s, a) -> joint.
 
 use crate::env::{ACTION_DIM, STATE_DIM};
-use crate::nn::{Activation, Mlp, MlpBuffers, Real};
+use crate::nn::{Activation, Mlp, MlpBuffers, Precision, Real, Weights};
 
 /// The critic's three stacks, laid out in one parameter vector.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,17 +99,29 @@ impl Critic {
         (forward, params, action)
     }
 
-    /// Buffers for batches of `batch`.
+    /// Buffers for batches of `batch`, in f32.
     pub fn buffers<T: Real>(&self, batch: usize) -> CriticBuffers<T> {
+        self.buffers_at(batch, Precision::F32)
+    }
+
+    /// Buffers for batches of `batch` whose large products run at `precision`.
+    pub fn buffers_at<T: Real>(&self, batch: usize, precision: Precision) -> CriticBuffers<T> {
         CriticBuffers {
-            state: self.state.buffers(batch),
-            action: self.action.buffers(batch),
-            head: self.head.buffers(batch),
+            state: self.state.buffers_at(batch, precision),
+            action: self.action.buffers_at(batch, precision),
+            head: self.head.buffers_at(batch, precision),
         }
     }
 
     /// Q(s, a) for a batch; the values are [`CriticBuffers::q`].
-    pub fn forward<T: Real>(&self, p: &[T], s: &[T], a: &[T], buf: &mut CriticBuffers<T>) {
+    pub fn forward<'w, T: Real>(
+        &self,
+        p: impl Into<Weights<'w, T>>,
+        s: &[T],
+        a: &[T],
+        buf: &mut CriticBuffers<T>,
+    ) {
+        let p = p.into();
         if !self.state.layers.is_empty() {
             self.state.forward(p, &[s], &mut buf.state);
         }
@@ -131,14 +143,15 @@ impl Critic {
 
     /// Gradients of all parameters into `grads`, after [`forward`](Self::forward) with the same
     /// inputs and with dL/dQ written into [`CriticBuffers::q_grad_mut`].
-    pub fn backward_params<T: Real>(
+    pub fn backward_params<'w, T: Real>(
         &self,
-        p: &[T],
+        p: impl Into<Weights<'w, T>>,
         s: &[T],
         a: &[T],
         buf: &mut CriticBuffers<T>,
         grads: &mut [T],
     ) {
+        let p = p.into();
         let CriticBuffers {
             state,
             action,
@@ -170,14 +183,15 @@ impl Critic {
 
     /// dQ/da into `da` (`2 x batch`), without parameter gradients, after
     /// [`forward`](Self::forward) with the same inputs and dL/dQ in [`CriticBuffers::q_grad_mut`].
-    pub fn backward_action<T: Real>(
+    pub fn backward_action<'w, T: Real>(
         &self,
-        p: &[T],
+        p: impl Into<Weights<'w, T>>,
         s: &[T],
         a: &[T],
         buf: &mut CriticBuffers<T>,
         da: &mut [T],
     ) {
+        let p = p.into();
         let CriticBuffers {
             state,
             action,
@@ -201,6 +215,14 @@ impl Critic {
 }
 
 impl<T: Real> CriticBuffers<T> {
+    /// How many bf16 products of these buffers used packed weights instead of packing them.
+    pub fn packs_used(&self) -> u64 {
+        [&self.state, &self.action, &self.head]
+            .iter()
+            .map(|b| b.products().packs_used())
+            .sum()
+    }
+
     /// Q of the last forward pass (`1 x batch`).
     pub fn q(&self) -> &[T] {
         self.head.output()

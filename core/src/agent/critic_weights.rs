@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::packed::{adam_step, enter, soft_update, NetPacks, Which};
+use super::packed::{adam_step, soft_update, weights as packed, NetPacks, Which};
 use super::{Batch, Critic, CriticBuffers, CriticLoss};
 use crate::nn::{Adam, AlignedVec, Real};
 
@@ -60,25 +60,17 @@ impl<T: Real> CriticWeights<T> {
         td: &mut [T],
     ) -> f64 {
         let mut loss = 0.0;
-        {
-            let _packed = enter(&self.packs, Which::Online, &self.params);
-            critic.forward(&self.params, &batch.states, &batch.actions, buf);
-            td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
-            let batch_loss = loss_of.for_batch::<T>(td.len());
-            for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
-                let w = weights.map_or(T::one(), |w| w[i]);
-                let (l, grad) = batch_loss.of(delta, w);
-                loss += l.as_f64();
-                *dq = grad;
-            }
-            critic.backward_params(
-                &self.params,
-                &batch.states,
-                &batch.actions,
-                buf,
-                &mut self.grads,
-            );
+        let q = packed(&self.params, &self.packs, Which::Online);
+        critic.forward(q, &batch.states, &batch.actions, buf);
+        td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
+        let batch_loss = loss_of.for_batch::<T>(td.len());
+        for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
+            let w = weights.map_or(T::one(), |w| w[i]);
+            let (l, grad) = batch_loss.of(delta, w);
+            loss += l.as_f64();
+            *dq = grad;
         }
+        critic.backward_params(q, &batch.states, &batch.actions, buf, &mut self.grads);
         adam_step(
             &mut self.opt,
             &mut self.params,

@@ -5,7 +5,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::critic_weights::{CriticWeights, TwinCritic};
-use super::packed::{adam_step, enter, soft_update, NetPacks, Which};
+use super::packed::{adam_step, soft_update, weights, NetPacks, Which};
 use super::{actor_net, Actor, AgentConfig, Critic, CriticBuffers, CriticLoss, TwinTdError};
 use crate::env::{State, ACTION_DIM, STATE_DIM};
 use crate::nn::{Adam, AlignedVec, Mlp, MlpBuffers, Real};
@@ -193,8 +193,8 @@ impl<T: Real> Ddpg<T> {
         let b = cfg.batch_size;
         let na = actor_params.len();
         Self {
-            actor_buf: net.buffers(b),
-            critic_buf: critic.buffers(b),
+            actor_buf: net.buffers_at(b, cfg.precision),
+            critic_buf: critic.buffers_at(b, cfg.precision),
             actor_target: actor_params.clone(),
             actor_grads: AlignedVec::zeros(na),
             actor_opt: Adam::new(cfg.actor_optimizer, na),
@@ -268,25 +268,17 @@ impl<T: Real> Ddpg<T> {
     /// critics' values, see [`Self::clip_by_twin`]).
     fn td_target(&mut self, batch: &Batch<T>, rng: &mut dyn Rng) {
         let gamma = T::of_f64(self.cfg.gamma);
-        {
-            let _packed = enter(&self.actor_packs, Which::Target, &self.actor_target);
-            self.actor.net.forward(
-                &self.actor_target,
-                &[&batch.next_states],
-                &mut self.actor_buf,
-            );
-        }
+        let actor_target = weights(&self.actor_target, &self.actor_packs, Which::Target);
+        let next_states = [&batch.next_states[..]];
+        (self.actor.net).forward(actor_target, &next_states, &mut self.actor_buf);
         self.next_actions.copy_from_slice(self.actor_buf.output());
         self.smooth_target_actions(rng);
-        {
-            let _packed = enter(&self.q.packs, Which::Target, &self.q.target);
-            self.critic.forward(
-                &self.q.target,
-                &batch.next_states,
-                &self.next_actions,
-                &mut self.critic_buf,
-            );
-        }
+        self.critic.forward(
+            weights(&self.q.target, &self.q.packs, Which::Target),
+            &batch.next_states,
+            &self.next_actions,
+            &mut self.critic_buf,
+        );
         for (td, (&r, &q_next)) in self
             .td
             .iter_mut()
@@ -318,9 +310,8 @@ impl<T: Real> Ddpg<T> {
             return;
         };
         let gamma = T::of_f64(self.cfg.gamma);
-        let _packed = enter(&twin.q.packs, Which::Target, &twin.q.target);
         self.critic.forward(
-            &twin.q.target,
+            weights(&twin.q.target, &twin.q.packs, Which::Target),
             &batch.next_states,
             &self.next_actions,
             &mut self.critic_buf,
@@ -366,41 +357,25 @@ impl<T: Real> Ddpg<T> {
         let n = self.cfg.batch_size;
         let inv_n = T::of_f64(1.0 / n as f64);
         let net = &self.actor.net;
-        let actor_q;
-        {
-            let _actor = enter(&self.actor_packs, Which::Online, &self.actor.params);
-            let _critic = enter(&self.q.packs, Which::Online, &self.q.params);
-            net.forward(&self.actor.params, &[&batch.states], &mut self.actor_buf);
-            self.critic.forward(
-                &self.q.params,
-                &batch.states,
-                self.actor_buf.output(),
-                &mut self.critic_buf,
-            );
-            actor_q = self.critic_buf.q().iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
-            self.critic_buf
-                .q_grad_mut()
-                .iter_mut()
-                .for_each(|g| *g = -inv_n);
-            let pi = self.actor_buf.output();
-            self.critic.backward_action(
-                &self.q.params,
-                &batch.states,
-                pi,
-                &mut self.critic_buf,
-                &mut self.dq_da,
-            );
-            self.actor_buf
-                .output_grad_mut()
-                .copy_from_slice(&self.dq_da);
-            net.backward(
-                &self.actor.params,
-                &[&batch.states],
-                &mut self.actor_buf,
-                Some(&mut self.actor_grads),
-                &mut [None],
-            );
-        }
+        let actor = weights(&self.actor.params, &self.actor_packs, Which::Online);
+        let q = weights(&self.q.params, &self.q.packs, Which::Online);
+        let states = [&batch.states[..]];
+        net.forward(actor, &states, &mut self.actor_buf);
+        let pi = self.actor_buf.output();
+        self.critic
+            .forward(q, &batch.states, pi, &mut self.critic_buf);
+        let actor_q = self.critic_buf.q().iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
+        self.critic_buf
+            .q_grad_mut()
+            .iter_mut()
+            .for_each(|g| *g = -inv_n);
+        let critic_buf = &mut self.critic_buf;
+        (self.critic).backward_action(q, &batch.states, pi, critic_buf, &mut self.dq_da);
+        self.actor_buf
+            .output_grad_mut()
+            .copy_from_slice(&self.dq_da);
+        let grads = Some(&mut self.actor_grads[..]);
+        net.backward(actor, &states, &mut self.actor_buf, grads, &mut [None]);
         adam_step(
             &mut self.actor_opt,
             &mut self.actor.params,
@@ -425,20 +400,26 @@ impl<T: Real> Ddpg<T> {
         );
     }
 
-    /// Packs the large weights for the bf16 products if this thread runs them and they are not
+    /// Packs the large weights for the bf16 products if the learner runs them and they are not
     /// packed yet (the first update, or after [`params_mut`](Self::params_mut)).
     fn pack_weights_if_bf16(&mut self) {
+        let precision = self.cfg.precision;
         if self.actor_packs.is_none() {
-            let layers = &self.actor.net.layers;
-            self.actor_packs = NetPacks::when_bf16(layers, &self.actor.params, &self.actor_target);
+            let (layers, params) = (&self.actor.net.layers, &self.actor.params);
+            self.actor_packs = NetPacks::when_bf16(precision, layers, params, &self.actor_target);
         }
-        let critic = &self.critic;
+        let layers = self.critic.layers().collect::<Vec<_>>();
         for q in std::iter::once(&mut self.q).chain(self.twin.iter_mut().map(|t| &mut t.q)) {
             if q.packs.is_none() {
-                q.packs =
-                    NetPacks::when_bf16(critic.layers().collect::<Vec<_>>(), &q.params, &q.target);
+                q.packs = NetPacks::when_bf16(precision, layers.clone(), &q.params, &q.target);
             }
         }
+    }
+
+    /// How many bf16 products of this learner's passes used its packed weights instead of
+    /// packing them (0 in f32).
+    pub fn packs_used(&self) -> u64 {
+        self.actor_buf.products().packs_used() + self.critic_buf.packs_used()
     }
 
     /// Floating-point operations of one [`update`](Self::update): see [`update_flops`].

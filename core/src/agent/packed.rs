@@ -1,7 +1,7 @@
 //! A network's packed bf16 weights and its target's, kept equal to the f32 weights by the
 //! optimiser step and the soft update that write them (see [`crate::nn::WeightPacks`]).
 
-use crate::nn::{soft_update_segments, Adam, Dense, PackScope, Precision, Real, WeightPacks};
+use crate::nn::{soft_update_segments, Adam, Dense, Precision, Real, WeightPacks, Weights};
 
 /// The packs of one network (W^T and W) and of its target (W^T only: it only runs forward).
 #[derive(Debug, Clone)]
@@ -18,14 +18,15 @@ pub(super) enum Which {
 }
 
 impl NetPacks {
-    /// Packs of `layers`' weights in `params` and `target` when this thread's products run in
-    /// bf16 and the learner in f32; None otherwise (nothing to pack for).
+    /// Packs of `layers`' weights in `params` and `target` when the network's products run
+    /// at `precision` bf16 and the learner in f32; None otherwise (nothing to pack for).
     pub(super) fn when_bf16<'a, T: Real>(
+        precision: Precision,
         layers: impl IntoIterator<Item = &'a Dense> + Clone,
         params: &[T],
         target: &[T],
     ) -> Option<Self> {
-        if Precision::current() != Precision::Bf16 {
+        if precision != Precision::Bf16 {
             return None;
         }
         Some(Self {
@@ -35,19 +36,18 @@ impl NetPacks {
     }
 }
 
-/// Makes the packs of `which` (packed from `weights`, unchanged since) stand in for them in the
-/// bf16 products while the scope lives.
-pub(super) fn enter<'a, T: Real>(
+/// `params` (the online or the target vector, as `which` says) with the packs made from
+/// them, for a network's passes.
+pub(super) fn weights<'a, T>(
+    params: &'a [T],
     packs: &'a Option<NetPacks>,
     which: Which,
-    weights: &'a [T],
-) -> Option<PackScope<'a>> {
-    let packs = packs.as_ref()?;
-    let weights = T::f32_slice(weights)?;
-    Some(match which {
-        Which::Online => packs.online.enter(weights),
-        Which::Target => packs.target.enter(weights),
-    })
+) -> Weights<'a, T> {
+    let packs = packs.as_ref().map(|p| match which {
+        Which::Online => &p.online,
+        Which::Target => &p.target,
+    });
+    Weights { params, packs }
 }
 
 /// One Adam step on `params`, re-packing the online packs from each part of the weights as

@@ -6,7 +6,7 @@ use nalgebra::{Dyn, MatrixView, MatrixViewMut};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
-use super::{Real, Strided};
+use super::{Products, Real, Strided, WeightPacks, Weights};
 
 /// A strided read-only matrix view.
 pub(crate) type View<'a, T> = MatrixView<'a, T, Dyn, Dyn, Dyn, Dyn>;
@@ -46,12 +46,14 @@ pub(crate) fn view_mut<T: Real>(data: &mut [T], rows: usize, cols: usize) -> Vie
     )
 }
 
-/// `c = alpha a b + beta c` on nalgebra views, through matrixmultiply's kernels.
+/// `c = alpha a b + beta c` on nalgebra views, through matrixmultiply's kernels (or the bf16
+/// ones, as `products` and `packs` decide: see [`Real::gemm_raw`]).
 ///
 /// (nalgebra's own `gemm` forwards large products to the same kernels but falls back to
 /// column-wise loops below 6 rows or columns; those loops corrupted memory on strided views
 /// here, and the kernels are as fast at every shape we use.)
 pub(crate) fn gemm<T: Real>(
+    (products, packs): (&mut Products, Option<(&WeightPacks, &[f32])>),
     alpha: T,
     a: &View<'_, T>,
     b: &View<'_, T>,
@@ -66,7 +68,7 @@ pub(crate) fn gemm<T: Real>(
     // SAFETY: the views carry their shapes and strides and were bounds-checked on creation
     // (gemm_raw checks that the shapes agree); `c` is a mutable view, so it cannot alias `a`
     // or `b`.
-    unsafe { T::gemm_raw(alpha, a, b, beta, c) }
+    unsafe { T::gemm_raw(products, packs, alpha, a, b, beta, c) }
 }
 
 /// Output non-linearity of a layer.
@@ -150,8 +152,17 @@ impl Dense {
         }
     }
 
-    /// `y = act(W x + b)` for a batch; `inputs[k]` is block k (`input_blocks[k] x batch`).
-    pub fn forward<T: Real>(&self, params: &[T], inputs: &[&[T]], y: &mut [T], batch: usize) {
+    /// `y = act(W x + b)` for a batch; `inputs[k]` is block k (`input_blocks[k] x batch`);
+    /// the products as `products` computes them.
+    pub fn forward<T: Real>(
+        &self,
+        weights: Weights<'_, T>,
+        inputs: &[&[T]],
+        y: &mut [T],
+        batch: usize,
+        products: &mut Products,
+    ) {
+        let (params, packs) = (weights.params, weights.for_bf16());
         let out = self.outputs;
         let bias = &params[self.bias_offset()..self.bias_offset() + out];
         let y = &mut y[..out * batch];
@@ -162,7 +173,15 @@ impl Dense {
         for (k, x) in inputs.iter().enumerate() {
             let (w, width) = self.block(k);
             let wm = view(&params[w..], out, width);
-            gemm(T::one(), &wm, &view(x, width, batch), T::one(), &mut ym);
+            let x = view(x, width, batch);
+            gemm(
+                (&mut *products, packs),
+                T::one(),
+                &wm,
+                &x,
+                T::one(),
+                &mut ym,
+            );
         }
         self.activation.apply(y);
     }
@@ -173,14 +192,16 @@ impl Dense {
     #[allow(clippy::too_many_arguments)]
     pub fn backward<T: Real>(
         &self,
-        params: &[T],
+        weights: Weights<'_, T>,
         inputs: &[&[T]],
         y: &[T],
         dy: &mut [T],
         grads: Option<&mut [T]>,
         input_grads: &mut [Option<&mut [T]>],
         batch: usize,
+        products: &mut Products,
     ) {
+        let (params, packs) = (weights.params, weights.for_bf16());
         let out = self.outputs;
         let dy = &mut dy[..out * batch];
         self.activation.backprop(&y[..out * batch], dy);
@@ -189,7 +210,15 @@ impl Dense {
             for (k, x) in inputs.iter().enumerate() {
                 let (w, width) = self.block(k);
                 let mut gw = view_mut(&mut g[w..], out, width);
-                gemm(T::one(), &dz, &view_t(x, width, batch), T::zero(), &mut gw);
+                let xt = view_t(x, width, batch);
+                gemm(
+                    (&mut *products, packs),
+                    T::one(),
+                    &dz,
+                    &xt,
+                    T::zero(),
+                    &mut gw,
+                );
             }
             let b = self.bias_offset();
             let gb = &mut g[b..b + out];
@@ -203,6 +232,7 @@ impl Dense {
                 let (w, width) = self.block(k);
                 let mut dxm = view_mut(dx, width, batch);
                 gemm(
+                    (&mut *products, packs),
                     T::one(),
                     &view_t(&params[w..], out, width),
                     &dz,

@@ -1,6 +1,6 @@
 //! A stack of dense layers with its per-batch-size buffers.
 
-use super::{Activation, AlignedVec, Dense, Real};
+use super::{Activation, AlignedVec, Dense, Precision, Products, Real, Weights};
 
 /// A multilayer perceptron; its first layer may read several input blocks.
 #[derive(Debug, Clone, PartialEq)]
@@ -9,12 +9,14 @@ pub struct Mlp {
     pub layers: Vec<Dense>,
 }
 
-/// Activations and their gradients for one batch size, allocated once.
+/// Activations and their gradients for one batch size, allocated once, and how the passes
+/// on them compute their products (the network's precision).
 #[derive(Debug, Clone)]
 pub struct MlpBuffers<T> {
     batch: usize,
     acts: Vec<AlignedVec<T>>,
     grads: Vec<AlignedVec<T>>,
+    products: Products,
 }
 
 impl Mlp {
@@ -60,24 +62,42 @@ impl Mlp {
         self.layers.iter().map(Dense::macs).sum()
     }
 
-    /// Buffers for batches of `batch` samples.
+    /// Buffers for batches of `batch` samples, in f32.
     pub fn buffers<T: Real>(&self, batch: usize) -> MlpBuffers<T> {
+        self.buffers_at(batch, Precision::F32)
+    }
+
+    /// Buffers for batches of `batch` samples whose large products run at `precision`.
+    pub fn buffers_at<T: Real>(&self, batch: usize, precision: Precision) -> MlpBuffers<T> {
         let sized = |l: &Dense| AlignedVec::zeros(l.outputs * batch);
         MlpBuffers {
             batch,
             acts: self.layers.iter().map(sized).collect(),
             grads: self.layers.iter().map(sized).collect(),
+            products: Products::new(precision),
         }
     }
 
     /// Forward pass of a batch; the result is [`MlpBuffers::output`].
-    pub fn forward<T: Real>(&self, params: &[T], inputs: &[&[T]], buf: &mut MlpBuffers<T>) {
-        let batch = buf.batch;
+    pub fn forward<'w, T: Real>(
+        &self,
+        weights: impl Into<Weights<'w, T>>,
+        inputs: &[&[T]],
+        buf: &mut MlpBuffers<T>,
+    ) {
+        let weights = weights.into();
+        let MlpBuffers {
+            batch,
+            acts,
+            products,
+            ..
+        } = buf;
         for (i, layer) in self.layers.iter().enumerate() {
-            let (done, rest) = buf.acts.split_at_mut(i);
+            let (done, rest) = acts.split_at_mut(i);
+            let y = &mut rest[0];
             match done.last() {
-                None => layer.forward(params, inputs, &mut rest[0], batch),
-                Some(prev) => layer.forward(params, &[prev], &mut rest[0], batch),
+                None => layer.forward(weights, inputs, y, *batch, products),
+                Some(prev) => layer.forward(weights, &[prev], y, *batch, products),
             }
         }
     }
@@ -85,31 +105,43 @@ impl Mlp {
     /// Backward pass after [`forward`](Self::forward) with the same inputs, from the gradient
     /// the caller wrote into [`MlpBuffers::output_grad_mut`]. Parameter gradients go to `grads`
     /// when given; dL/d(input block k) to `input_grads[k]` when that is `Some`.
-    pub fn backward<T: Real>(
+    pub fn backward<'w, T: Real>(
         &self,
-        params: &[T],
+        weights: impl Into<Weights<'w, T>>,
         inputs: &[&[T]],
         buf: &mut MlpBuffers<T>,
         mut grads: Option<&mut [T]>,
         input_grads: &mut [Option<&mut [T]>],
     ) {
-        let batch = buf.batch;
+        let w = weights.into();
+        let MlpBuffers {
+            batch,
+            acts,
+            grads: dys,
+            products,
+        } = buf;
+        let (batch, p) = (*batch, products);
         for (i, layer) in self.layers.iter().enumerate().rev() {
             let g = grads.as_deref_mut();
-            let (below, here) = buf.grads.split_at_mut(i);
+            let (below, here) = dys.split_at_mut(i);
             let dy = &mut here[0];
             if i == 0 {
-                layer.backward(params, inputs, &buf.acts[0], dy, g, input_grads, batch);
+                layer.backward(w, inputs, &acts[0], dy, g, input_grads, batch, p);
             } else {
-                let x = &buf.acts[i - 1];
+                let x = &acts[i - 1];
                 let mut dx = [Some(&mut below[i - 1][..])];
-                layer.backward(params, &[x], &buf.acts[i], dy, g, &mut dx, batch);
+                layer.backward(w, &[x], &acts[i], dy, g, &mut dx, batch, p);
             }
         }
     }
 }
 
 impl<T: Real> MlpBuffers<T> {
+    /// How these buffers' passes compute their products.
+    pub fn products(&self) -> &Products {
+        &self.products
+    }
+
     /// Output of the last forward pass (`outputs x batch`).
     pub fn output(&self) -> &[T] {
         self.acts.last().expect("an MLP has at least one layer")

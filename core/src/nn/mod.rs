@@ -22,6 +22,6 @@ pub use aligned::AlignedVec;
 pub use dense::{Activation, Dense};
 pub use mlp::{Mlp, MlpBuffers};
 pub use operand::{Operand, OperandMut, Strided};
-pub use precision::{Precision, PrecisionGuard};
+pub use precision::{Precision, Products};
 pub use real::Real;
-pub use weight_packs::{products_using_packs, PackScope, WeightPacks};
+pub use weight_packs::{WeightPacks, Weights};

@@ -3,6 +3,7 @@
 use nalgebra::RealField;
 
 use super::operand::{product_shape, Operand, OperandMut};
+use super::{Products, WeightPacks};
 
 /// A floating-point scalar usable by the networks.
 pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
@@ -13,14 +14,17 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     /// The slice as f32 values if `Self` is f32 (the bf16 products' packed weights are f32's).
     fn f32_slice(x: &[Self]) -> Option<&[f32]>;
     /// `C = alpha A B + beta C` with matrixmultiply's kernels (any strides); for f32, large
-    /// products in bf16 when this thread's [`super::Precision`] asks for it, and small ones on
-    /// a direct kernel of matrixmultiply's arithmetic (the same bits).
+    /// products in bf16 when the precision of `products` asks for it (their weight operand
+    /// taken from `packs`, the packs and the parameters they were made from, when packed
+    /// there), and small ones on a direct kernel of matrixmultiply's arithmetic (the same bits).
     ///
     /// # Safety
     /// The operands' pointers must address matrices of their shapes and strides, and the span
     /// of `c` (from its first to its last element, gaps included) must not overlap the spans
     /// of `a` or `b`.
     unsafe fn gemm_raw(
+        products: &mut Products,
+        packs: Option<(&WeightPacks, &[f32])>,
         alpha: Self,
         a: Operand<Self>,
         b: Operand<Self>,
@@ -40,6 +44,8 @@ impl Real for f32 {
         Some(x)
     }
     unsafe fn gemm_raw(
+        products: &mut Products,
+        packs: Option<(&WeightPacks, &[f32])>,
         alpha: Self,
         a: Operand<Self>,
         b: Operand<Self>,
@@ -48,7 +54,7 @@ impl Real for f32 {
     ) {
         // SAFETY: forwarded from the caller.
         unsafe {
-            let taken = super::precision::try_bf16(alpha, a, b, beta, c)
+            let taken = products.try_bf16(alpha, a, b, beta, c, packs)
                 || super::small_gemm::try_small(alpha, a, b, beta, c);
             if !taken {
                 let (m, k, n) = product_shape(&a, &b, &c);
@@ -71,12 +77,15 @@ impl Real for f64 {
         None
     }
     unsafe fn gemm_raw(
+        products: &mut Products,
+        packs: Option<(&WeightPacks, &[f32])>,
         alpha: Self,
         a: Operand<Self>,
         b: Operand<Self>,
         beta: Self,
         c: OperandMut<Self>,
     ) {
+        let _ = (products, packs);
         let (m, k, n) = product_shape(&a, &b, &c);
         // SAFETY: forwarded from the caller.
         unsafe {

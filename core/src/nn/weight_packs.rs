@@ -7,15 +7,14 @@
 //! matrix at a time and the packing reads them while they are still in L1. A pack holds exactly
 //! what packing the weights then would give, so results do not change by a bit.
 //!
-//! A product finds a pack through [`WeightPacks::enter`]: while the returned scope lives, the
-//! weights it was given cannot change (it borrows them) and a bf16 product whose B operand is one
-//! of the packed matrices, in the layout packed, uses the pack instead of packing.
+//! A network's passes take its parameters and their packs together ([`Weights`]); a bf16
+//! product whose B operand is one of the packed matrices, in the layout packed, uses the pack
+//! instead of packing.
 
-use std::cell::RefCell;
 use std::ops::Range;
 
 use super::bf16gemm::PackedB;
-use super::Dense;
+use super::{Dense, Real};
 
 /// One large weight matrix: column-major `outputs x inputs` at `offset`.
 #[derive(Clone)]
@@ -39,22 +38,6 @@ impl std::fmt::Debug for WeightPacks {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "WeightPacks({} blocks)", self.blocks.len())
     }
-}
-
-/// A pack's address as a bf16 product sees its B operand: (data, K, N, row stride, column
-/// stride).
-type Key = (usize, usize, usize, usize, usize);
-
-thread_local! {
-    /// The packs of the live scopes.
-    static IN_SCOPE: RefCell<Vec<(Key, *const PackedB)>> = const { RefCell::new(Vec::new()) };
-    /// Products that used a pack.
-    static USED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
-}
-
-/// How many bf16 products of this thread have used a pack instead of packing their weights.
-pub fn products_using_packs() -> u64 {
-    USED.with(std::cell::Cell::get)
 }
 
 /// A range of a parameter vector for an optimiser step, with the (block, input columns) of a
@@ -134,52 +117,60 @@ impl WeightPacks {
         }
     }
 
-    /// Makes the packs findable by the bf16 products while the scope lives; `params` must be
-    /// the vector they were packed from, unchanged since (the scope then keeps it so).
-    pub fn enter<'a>(&'a self, params: &'a [f32]) -> PackScope<'a> {
-        let base = params.as_ptr();
-        IN_SCOPE.with(|s| {
-            let mut s = s.borrow_mut();
-            let restore = s.len();
-            for b in &self.blocks {
-                assert!(b.offset + b.outputs * b.inputs <= params.len());
-                let data = base.wrapping_add(b.offset) as usize;
-                s.push(((data, b.inputs, b.outputs, b.outputs, 1), &b.forward));
-                if let Some(backward) = &b.backward {
-                    s.push(((data, b.outputs, b.inputs, 1, b.outputs), backward));
-                }
-            }
-            PackScope {
-                restore,
-                _packs: std::marker::PhantomData,
-            }
-        })
+    /// The pack standing in for the B operand at `data` (K x N, strides `rs`, `cs`) of a
+    /// product, if that operand is one of the matrices packed from `params` in the layout
+    /// packed (`params` must be the vector the packs were made from, unchanged since).
+    pub(crate) fn find(
+        &self,
+        params: &[f32],
+        data: *const f32,
+        (k, n, rs, cs): (usize, usize, usize, usize),
+    ) -> Option<&PackedB> {
+        let bytes = (data as usize).checked_sub(params.as_ptr() as usize)?;
+        if bytes % std::mem::size_of::<f32>() != 0 {
+            return None;
+        }
+        let at = bytes / std::mem::size_of::<f32>();
+        let b = self.blocks.iter().find(|b| b.offset == at)?;
+        assert!(b.offset + b.outputs * b.inputs <= params.len());
+        if (k, n, rs, cs) == (b.inputs, b.outputs, b.outputs, 1) {
+            Some(&b.forward)
+        } else if (k, n, rs, cs) == (b.outputs, b.inputs, 1, b.outputs) {
+            b.backward.as_ref()
+        } else {
+            None
+        }
     }
 }
 
-/// While alive, the packs given to [`WeightPacks::enter`] stand in for their weights.
-#[derive(Debug)]
-pub struct PackScope<'a> {
-    restore: usize,
-    _packs: std::marker::PhantomData<(&'a WeightPacks, &'a [f32])>,
+/// A network's parameters as its passes read them: the f32 vector and, for a bf16 network,
+/// the packs of its large weight matrices made from it (unchanged since: the borrow keeps it so).
+#[derive(Debug, Clone, Copy)]
+pub struct Weights<'a, T> {
+    /// The parameters, in the layers' layout.
+    pub params: &'a [T],
+    /// Their bf16 packs, if any.
+    pub packs: Option<&'a WeightPacks>,
 }
 
-impl Drop for PackScope<'_> {
-    fn drop(&mut self) {
-        IN_SCOPE.with(|s| s.borrow_mut().truncate(self.restore));
+impl<'a, T: Real> Weights<'a, T> {
+    /// The packs with the f32 parameters they were made from, for the bf16 products.
+    pub(crate) fn for_bf16(self) -> Option<(&'a WeightPacks, &'a [f32])> {
+        self.packs.zip(T::f32_slice(self.params))
     }
 }
 
-/// Calls `f` with the pack standing in for the B operand at `data` (K x N, strides `rs`,
-/// `cs`) if a live scope has one.
-pub(crate) fn with_pack<R>(
-    data: *const f32,
-    (k, n, rs, cs): (usize, usize, usize, usize),
-    f: impl FnOnce(&PackedB) -> R,
-) -> Option<R> {
-    let key = (data as usize, k, n, rs, cs);
-    let pack = IN_SCOPE.with(|s| s.borrow().iter().find(|(k, _)| *k == key).map(|e| e.1))?;
-    USED.with(|u| u.set(u.get() + 1));
-    // SAFETY: a live scope borrows the pack, so it outlives this call.
-    Some(f(unsafe { &*pack }))
+impl<'a, T> From<&'a [T]> for Weights<'a, T> {
+    fn from(params: &'a [T]) -> Self {
+        Self {
+            params,
+            packs: None,
+        }
+    }
+}
+
+impl<'a, T> From<&'a Vec<T>> for Weights<'a, T> {
+    fn from(params: &'a Vec<T>) -> Self {
+        Self::from(&params[..])
+    }
 }

@@ -122,7 +122,6 @@ pub fn train(
     stop: &AtomicBool,
 ) -> Result<Trained, TrainError> {
     let _fp = FlushDenormals::enable();
-    let _precision = cfg.agent.precision.enable();
     let (a, t) = (&cfg.agent, &cfg.train);
     let learning_starts = cfg.learning_starts();
     let s = &mut state;

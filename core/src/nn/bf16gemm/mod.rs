@@ -35,7 +35,7 @@
 //!
 //! # Integration notes
 //!
-//! * Call [`amx_available`] once from the main thread before starting worker
+//! * Call [`choose_amx`] once from the main thread before starting worker
 //!   threads: it asks Linux for the AMX permission (process wide).
 //! * Every thread that runs the AMX kernel loads its own tile configuration on
 //!   first use (thread local) and releases the tiles when the thread exits; no
@@ -86,17 +86,30 @@ pub fn f32_from_bf16(b: u16) -> f32 {
     f32::from_bits((b as u32) << 16)
 }
 
-/// Whether AMX-BF16 can run in this process: CPUID leaf 7 sub-leaf 0 EDX bit 22
-/// (AMX-BF16) and bit 24 (AMX-TILE), OSXSAVE + XCR0 bits 17 and 18 (XTILECFG,
-/// XTILEDATA), and the Linux permission request succeeded. The permission is
-/// requested once per process (std::sync::OnceLock), before worker threads
-/// start being the caller's job; calling `amx_available()` from the main thread
-/// does it. `AUVTRACK_NO_AMX=1` in the environment forces false (read once).
+/// The environment variable that, set to `1`, keeps the bf16 products off AMX (the
+/// binary and the binding read it at start and pass what it says to [`choose_amx`]).
+pub const NO_AMX_VAR: &str = "AUVTRACK_NO_AMX";
+
+/// Whether a value of [`NO_AMX_VAR`] (None: unset) allows AMX.
+pub fn amx_allowed_by(no_amx: Option<&std::ffi::OsStr>) -> bool {
+    no_amx.is_none_or(|v| v != "1")
+}
+
+static AMX: OnceLock<bool> = OnceLock::new();
+
+/// Decides once per process whether the bf16 products run on AMX: with `allow`, when AMX-BF16
+/// can run here (CPUID leaf 7 sub-leaf 0 EDX bits 22 AMX-BF16 and 24 AMX-TILE, OSXSAVE + XCR0
+/// bits 17 and 18 XTILECFG and XTILEDATA, and the Linux permission request succeeded); never
+/// without. Linux grants the tile state per process, so call it from the main thread before
+/// worker threads start. The first call decides; later calls return its answer.
+pub fn choose_amx(allow: bool) -> bool {
+    *AMX.get_or_init(|| allow && amx::detect_and_enable())
+}
+
+/// Whether the bf16 products run on AMX in this process: as [`choose_amx`] decided, or, if
+/// nothing chose before, whenever this CPU and Linux allow it.
 pub fn amx_available() -> bool {
-    static AVAILABLE: OnceLock<bool> = OnceLock::new();
-    *AVAILABLE.get_or_init(|| {
-        std::env::var_os("AUVTRACK_NO_AMX").is_none_or(|v| v != "1") && amx::detect_and_enable()
-    })
+    choose_amx(true)
 }
 
 /// One AMX tile, 16 rows of 64 bytes, 64-byte aligned. Every dword is a bf16
