@@ -6,6 +6,9 @@
 //! stream of the run's seed. The compiler keeps it so: polars, mcap and plotters are not in its
 //! dependency tree.
 
+// Every unsafe block says why it is sound (`cargo clippy -- -D warnings` enforces it).
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 pub mod agent;
 pub mod config;
 pub mod env;

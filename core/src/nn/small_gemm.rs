@@ -180,19 +180,22 @@ unsafe fn try_small_oriented(
             let c = unsafe { std::slice::from_raw_parts_mut(c, c_len) };
             a_lines.product(k, b_at, c, (m, n, csc as usize), accumulate);
         } else {
-            // SAFETY (both closures): element (i, j) of the caller's C, which nothing else
-            // accesses meanwhile.
-            let at = |i: usize, j: usize| unsafe { c.offset(i as isize * rsc + j as isize * csc) };
+            // A staged C has positive strides (a column stride only matters for n > 1).
+            let (rsc, csc) = (rsc as usize, csc.max(0) as usize);
+            let c_len = (m - 1) * rsc + (n - 1) * csc + 1;
+            // SAFETY: C's elements lie in these, which nothing else accesses meanwhile.
+            let c = unsafe { std::slice::from_raw_parts_mut(c, c_len) };
+            let at = |idx: usize| (idx % m) * rsc + (idx / m) * csc;
             scratch_c.clear();
             scratch_c.resize(m * n, 0.0);
             if accumulate {
                 for (idx, v) in scratch_c.iter_mut().enumerate() {
-                    *v = unsafe { *at(idx % m, idx / m) };
+                    *v = c[at(idx)];
                 }
             }
             a_lines.product(k, b_at, scratch_c, (m, n, m), accumulate);
             for (idx, &v) in scratch_c.iter().enumerate() {
-                unsafe { *at(idx % m, idx / m) = v };
+                c[at(idx)] = v;
             }
         }
     });
@@ -257,11 +260,11 @@ unsafe fn product_rows_avx512(
             let mut acc = [_mm512_setzero_ps(); COLS];
             for k0 in (0..k).step_by(16) {
                 let ks = (k - k0).min(16);
-                // SAFETY (loads): lanes kk < ks of rows i0 + r < m lie in A; the others are
-                // masked off or never read.
                 let block = std::array::from_fn(|r| {
                     if r < rows {
                         let p = a.as_ptr().wrapping_add((i0 + r) * lda + k0) as *const i32;
+                        // SAFETY: lanes kk < ks of row i0 + r < m lie in A; the others are
+                        // masked off.
                         unsafe { _mm512_maskz_loadu_epi32(lanes(ks), p) }
                     } else {
                         _mm512_setzero_si512()
@@ -351,7 +354,8 @@ unsafe fn product_avx512(
         masks: &[__mmask16; GROUPS],
         accumulate: bool,
     ) {
-        // SAFETY (whole body): lanes outside the operands are masked off (MASKED) or absent.
+        // SAFETY: (the whole body) lanes outside the operands are masked off (MASKED) or
+        // absent.
         unsafe {
             let load = |p: *const f32, g: usize| {
                 if MASKED {

@@ -11,14 +11,11 @@ const SYS_ARCH_PRCTL: u64 = 158;
 
 /// CPUID/XCR0 checks, then the Linux request for the tile data permission.
 pub fn detect_and_enable() -> bool {
-    #[allow(unused_unsafe)] // __cpuid_count is unsafe on older toolchains
-    let (max_leaf, ecx1, edx7) = unsafe {
-        (
-            __cpuid_count(0, 0).eax,
-            __cpuid_count(1, 0).ecx,
-            __cpuid_count(7, 0).edx,
-        )
-    };
+    let (max_leaf, ecx1, edx7) = (
+        __cpuid_count(0, 0).eax,
+        __cpuid_count(1, 0).ecx,
+        __cpuid_count(7, 0).edx,
+    );
     let osxsave = ecx1 & (1 << 27) != 0;
     if max_leaf < 7 || edx7 & (1 << 22) == 0 || edx7 & (1 << 24) == 0 || !osxsave {
         return false;
@@ -376,9 +373,8 @@ pub fn gemm(a: &PackedA, b: &PackedB, c: &mut [f32], rsc: usize, csc: usize, acc
                     let t = ti * 2 + tj;
                     let (r0, c0) = ((i + ti) * 16, (j + tj) * 16);
                     let (rows, cols) = ((m - r0).min(16), (n - c0).min(16));
-                    // SAFETY (here and for the stage copies): the rows x cols
-                    // block at `corner` lies in C (checked by `prepare`), which
-                    // only `cp` accesses.
+                    // SAFETY: the rows x cols block at `corner` lies in C
+                    // (checked by `prepare`), which only `cp` accesses.
                     let corner = unsafe { cp.add(r0 * rsc + c0 * csc) };
                     // Full row-contiguous tiles go straight to C. (Rows that
                     // straddle cache lines make tile stores ~2x slower, but
@@ -391,6 +387,7 @@ pub fn gemm(a: &PackedA, b: &PackedB, c: &mut [f32], rsc: usize, csc: usize, acc
                     } else {
                         staged[t] = true;
                         if accumulate {
+                            // SAFETY: as for `corner`.
                             unsafe { stage[t].load(corner, rsc, csc, rows, cols) };
                         }
                         ct[t] = CTile {
@@ -417,6 +414,7 @@ pub fn gemm(a: &PackedA, b: &PackedB, c: &mut [f32], rsc: usize, csc: usize, acc
             for t in (0..4).filter(|&t| staged[t]) {
                 let (r0, c0) = ((i + t / 2) * 16, (j + t % 2) * 16);
                 let (rows, cols) = ((m - r0).min(16), (n - c0).min(16));
+                // SAFETY: as for `corner` above.
                 unsafe { stage[t].store(cp.add(r0 * rsc + c0 * csc), rsc, csc, rows, cols) };
             }
         }

@@ -111,6 +111,7 @@ fn pack_variants_agree() {
             lines: 0..b.nt,
             chunks: 0..b.kt,
         };
+        // SAFETY: the portable packing needs no CPU feature.
         unsafe {
             a.fill::<PortablePack>(&src, rs, cs, part_a);
             b.fill::<PortablePack>(&src, rs, cs, part_b);
@@ -178,6 +179,7 @@ fn portable_kernel_variants_agree() {
         if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
             assert_eq!(
                 generic,
+                // SAFETY: the CPU has AVX2 and FMA.
                 run(&|c| unsafe { portable::gemm_avx2(&a, &b, c, n, 1, accumulate) }),
                 "case {case}"
             );
@@ -185,6 +187,7 @@ fn portable_kernel_variants_agree() {
         if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512dq") {
             assert_eq!(
                 generic,
+                // SAFETY: the CPU has AVX-512F and DQ.
                 run(&|c| unsafe { portable::gemm_avx512(&a, &b, c, n, 1, accumulate) }),
                 "case {case}"
             );
