@@ -11,11 +11,15 @@ const SYS_ARCH_PRCTL: u64 = 158;
 
 /// CPUID/XCR0 checks, then the Linux request for the tile data permission.
 pub fn detect_and_enable() -> bool {
-    let (max_leaf, ecx1, edx7) = (
-        __cpuid_count(0, 0).eax,
-        __cpuid_count(1, 0).ecx,
-        __cpuid_count(7, 0).edx,
-    );
+    #[allow(unused_unsafe)] // __cpuid_count is unsafe on older toolchains
+    // SAFETY: every x86_64 CPU has CPUID.
+    let (max_leaf, ecx1, edx7) = unsafe {
+        (
+            __cpuid_count(0, 0).eax,
+            __cpuid_count(1, 0).ecx,
+            __cpuid_count(7, 0).edx,
+        )
+    };
     let osxsave = ecx1 & (1 << 27) != 0;
     if max_leaf < 7 || edx7 & (1 << 22) == 0 || edx7 & (1 << 24) == 0 || !osxsave {
         return false;
