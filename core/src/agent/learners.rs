@@ -5,7 +5,7 @@
 //! holds the keys, as if they had been written out. A run of `agent.learner =
 //! "concat-critic-ddpg"` is therefore the very run that the three critic keys give.
 
-use serde_json::Value;
+use serde_json::{json, Value};
 
 use super::{AgentConfig, TwinTdError};
 
@@ -67,44 +67,50 @@ impl Learner {
         Self::ALL.into_iter().find(|l| l.name() == name)
     }
 
+    /// This learner's value of each of [`LEARNER_FIELDS`], as they appear in an agent
+    /// config's tree: the SPEC's where the learner does not change it.
+    fn fields(self) -> Vec<(&'static str, Value)> {
+        let spec =
+            serde_json::to_value(AgentConfig::default()).expect("an agent config serialises");
+        let concat = [
+            ("critic_state_hidden", json!([])),
+            ("critic_action_hidden", json!([])),
+            ("critic_joint_hidden", json!([256, 256])),
+        ];
+        let td3 = [
+            ("twin_critics", json!(true)),
+            ("target_noise", json!(0.2)),
+            ("target_noise_clip", json!(0.5)),
+            ("policy_delay", json!(2)),
+            ("twin_td_error", json!(TwinTdError::Larger)),
+        ];
+        let changed: Vec<(&str, Value)> = match self {
+            Learner::Ddpg => vec![],
+            Learner::ConcatCriticDdpg => concat.to_vec(),
+            Learner::Td3 => concat.into_iter().chain(td3).collect(),
+        };
+        LEARNER_FIELDS
+            .iter()
+            .map(|&f| {
+                let value = changed.iter().find(|(k, _)| *k == f).map(|(_, v)| v);
+                (f, value.unwrap_or(&spec[f]).clone())
+            })
+            .collect()
+    }
+
     /// Sets this learner's keys in `agent`, leaving every other key as it is.
     pub fn apply(self, agent: &mut AgentConfig) {
-        let spec = AgentConfig::default();
-        let concat = |a: &mut AgentConfig| {
-            a.critic_state_hidden = vec![];
-            a.critic_action_hidden = vec![];
-            a.critic_joint_hidden = vec![256, 256];
-        };
-        agent.critic_state_hidden = spec.critic_state_hidden;
-        agent.critic_action_hidden = spec.critic_action_hidden;
-        agent.critic_joint_hidden = spec.critic_joint_hidden;
-        agent.twin_critics = spec.twin_critics;
-        agent.target_noise = spec.target_noise;
-        agent.target_noise_clip = spec.target_noise_clip;
-        agent.policy_delay = spec.policy_delay;
-        agent.twin_td_error = spec.twin_td_error;
-        match self {
-            Learner::Ddpg => {}
-            Learner::ConcatCriticDdpg => concat(agent),
-            Learner::Td3 => {
-                concat(agent);
-                agent.twin_critics = true;
-                agent.target_noise = 0.2;
-                agent.target_noise_clip = 0.5;
-                agent.policy_delay = 2;
-                agent.twin_td_error = TwinTdError::Larger;
-            }
+        let mut tree = serde_json::to_value(&*agent).expect("an agent config serialises");
+        for (field, value) in self.fields() {
+            tree[field] = value;
         }
+        *agent = serde_json::from_value(tree).expect("a learner's fields fit an agent config");
     }
 
     /// This learner's keys as dotted settings (`agent.policy_delay` = 2, ...).
     pub fn settings(self) -> Vec<(String, Value)> {
-        let mut agent = AgentConfig::default();
-        self.apply(&mut agent);
-        let tree = serde_json::to_value(agent).expect("an agent config always serialises");
-        LEARNER_FIELDS
-            .iter()
-            .map(|f| (format!("agent.{f}"), tree[f].clone()))
+        (self.fields().into_iter())
+            .map(|(f, v)| (format!("agent.{f}"), v))
             .collect()
     }
 
