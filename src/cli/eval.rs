@@ -2,17 +2,21 @@
 
 use std::process::ExitCode;
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 
 use super::{config_with, UsageError};
 use crate::env::{Policy, RandomPolicy, Start, ZeroPolicy};
-use crate::train::{evaluate, ControllerReport, EvalOptions};
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum StartArg {
-    Test,
-    Train,
+/// `--start`: the spellings of [`Start`], listed by clap.
+fn start_parser() -> impl clap::builder::TypedValueParser<Value = Start> {
+    use clap::builder::{PossibleValuesParser, TypedValueParser};
+    use strum::VariantNames;
+    PossibleValuesParser::new(Start::VARIANTS).map(|s| {
+        s.parse::<Start>()
+            .expect("clap admits only Start's spellings")
+    })
 }
+use crate::train::{evaluate, ControllerReport, EvalOptions};
 
 /// Arguments of `auvtrack eval`.
 #[derive(Debug, Args)]
@@ -30,8 +34,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Episode start: the fixed test start or random training starts.
-    #[arg(long, value_enum, default_value = "test")]
-    start: StartArg,
+    #[arg(long, default_value = "test", value_parser = start_parser())]
+    start: Start,
     /// Override a config key, e.g. --set env.sigma_obs=0 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -84,10 +88,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         None => config_with(&overrides)?,
     };
     let mut policy = controller(&args.controller, &cfg)?;
-    let start = match args.start {
-        StartArg::Test => Start::Test,
-        StartArg::Train => Start::Train,
-    };
+    let start = args.start;
     let opts = EvalOptions {
         p: cfg.env.p,
         episodes: args.episodes,

@@ -37,10 +37,7 @@ pub struct TrainArgs {
 }
 
 pub(crate) fn parse_algorithm(s: &str) -> Result<Algorithm, String> {
-    Algorithm::ALL
-        .into_iter()
-        .find(|a| a.name() == s)
-        .ok_or_else(|| format!("unknown algorithm `{s}`; allowed: {}", Algorithm::allowed()))
+    Algorithm::parse(s)
 }
 
 /// Prints each episode and keeps the curve for the summary.

@@ -26,7 +26,8 @@ const LEARNER_FIELDS: [&str; 8] = [
 ];
 
 /// A named learner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, strum::IntoStaticStr, strum::EnumString)]
+#[strum(serialize_all = "kebab-case")]
 pub enum Learner {
     /// The paper's DDPG (SPEC §2): a critic whose state and action branches (256 each) meet
     /// in one joint layer of 256; one critic, no target smoothing, the actor on every update.
@@ -49,11 +50,7 @@ impl Learner {
 
     /// The spec spelling.
     pub fn name(self) -> &'static str {
-        match self {
-            Learner::Ddpg => "ddpg",
-            Learner::ConcatCriticDdpg => "concat-critic-ddpg",
-            Learner::Td3 => "td3",
-        }
+        self.into()
     }
 
     /// Whether `agent` learns with TD3's mechanics (twin critics, target smoothing and a
@@ -64,7 +61,7 @@ impl Learner {
 
     /// The learner of spec spelling `name`.
     pub fn parse(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|l| l.name() == name)
+        name.parse().ok()
     }
 
     /// This learner's value of each of [`LEARNER_FIELDS`], as they appear in an agent

@@ -14,8 +14,19 @@ pub const STATE_DIM: usize = 7;
 pub type State = [f64; STATE_DIM];
 
 /// Where an episode starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    strum::EnumString,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Start {
     /// A random point of the training annulus.
     Train,

@@ -31,8 +31,20 @@ use crate::agent::CriticLoss;
 /// The three algorithms of the paper, one learner and three ways to sample its replay, and
 /// LAP, a fourth way (not in the paper). Named after the paper's DDPG learner; with another
 /// learner (`agent.learner`) the name stands for the sampler.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumString,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Algorithm {
     /// DDPG: uniform replay.
     Ddpg,
@@ -58,12 +70,13 @@ impl Algorithm {
 
     /// The spec spelling (`ddpg`, `per-ddpg`, `aerdpg`, `lap`).
     pub fn name(self) -> &'static str {
-        match self {
-            Algorithm::Ddpg => "ddpg",
-            Algorithm::PerDdpg => "per-ddpg",
-            Algorithm::Aerdpg => "aerdpg",
-            Algorithm::Lap => "lap",
-        }
+        self.into()
+    }
+
+    /// The algorithm of spec spelling `name`, or what is allowed.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        name.parse()
+            .map_err(|_| format!("unknown algorithm `{name}`; allowed: {}", Self::allowed()))
     }
 
     /// The paper's spelling (`DDPG`, `PER DDPG`, `AERDPG`; `LAP`).
@@ -275,7 +288,11 @@ mod tests {
             assert_eq!(serde_json::to_value(a).unwrap(), a.name());
             let back: Algorithm = serde_json::from_value(a.name().into()).unwrap();
             assert_eq!(back, a);
+            assert_eq!(Algorithm::parse(a.name()), Ok(a));
         }
         assert_eq!(Algorithm::allowed(), "ddpg, per-ddpg, aerdpg, lap");
+        assert!(Algorithm::parse("per_ddpg")
+            .unwrap_err()
+            .contains("allowed: ddpg, per-ddpg"));
     }
 }
