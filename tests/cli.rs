@@ -2,11 +2,10 @@
 
 use std::process::Command;
 
+mod common;
+
 fn auvtrack(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_auvtrack"))
-        .args(args)
-        .output()
-        .unwrap();
+    let out = Command::new(common::bin()).args(args).output().unwrap();
     (
         out.status.code(),
         String::from_utf8_lossy(&out.stdout).into(),

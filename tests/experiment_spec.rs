@@ -7,6 +7,8 @@ use auvtrack::experiment::{expand, Spec, SpecError};
 use auvtrack::replay::Algorithm;
 use sha2::Digest;
 
+mod common;
+
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
@@ -374,17 +376,9 @@ fn a_rejected_spec_writes_nothing() {
         "[experiment]\nname = \"bad\"\n[env]\np = 2\n",
     );
     let results = dir.path().join("results");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_auvtrack"))
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            results.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = common::run(&spec, &results, "1", &[]);
     assert_eq!(out.status.code(), Some(2));
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = common::stderr(&out);
     assert!(
         stderr.contains("bad.toml:4:1") && stderr.contains("env.p"),
         "{stderr}"

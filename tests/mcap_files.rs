@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+
 fn python() -> PathBuf {
     let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
     match std::env::var_os("AUVTRACK_PYTHON") {
@@ -17,17 +19,7 @@ fn python() -> PathBuf {
 fn smoke_mcap_files_validate_with_the_official_reader() {
     let dir = tempfile::tempdir().unwrap();
     let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/smoke.toml");
-    let status = Command::new(env!("CARGO_BIN_EXE_auvtrack"))
-        .args([
-            "run",
-            spec.to_str().unwrap(),
-            "--results",
-            dir.path().to_str().unwrap(),
-            "--jobs",
-            "2",
-        ])
-        .status()
-        .unwrap();
+    let status = common::run(&spec, dir.path(), "2", &[]).status;
     assert!(status.success());
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validate_mcap.py");
     let out = Command::new(python())

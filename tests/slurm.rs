@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+mod common;
+
 struct LocalSlurm {
     dir: PathBuf,
     conf: String,
@@ -69,7 +71,7 @@ impl LocalSlurm {
     /// `auvtrack submit`, returning (array job, report job).
     fn submit(&self, results: &Path) -> (String, String) {
         let out = self
-            .cmd(env!("CARGO_BIN_EXE_auvtrack"))
+            .cmd(common::bin())
             .args([
                 "submit",
                 spec().to_str().unwrap(),
@@ -160,18 +162,8 @@ fn smoke_sweep_as_a_slurm_array_equals_a_local_run_and_resumes_after_scancel() {
     let slurm = LocalSlurm::start(&tmp.path().join("slurm"));
 
     let local = tmp.path().join("local");
-    let status = Command::new(env!("CARGO_BIN_EXE_auvtrack"))
-        .args([
-            "run",
-            spec().to_str().unwrap(),
-            "--results",
-            local.to_str().unwrap(),
-            "--jobs",
-            "2",
-        ])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    let out = common::run(&spec(), &local, "2", &[]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
 
     // A 3-task array and the report job after it.
     let a = tmp.path().join("a");
