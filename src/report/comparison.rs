@@ -4,8 +4,8 @@
 
 use super::decide::{bootstrap_p_value, detectable_p, holm, runs_needed, LargeEffect};
 use super::stats::{
-    average_probability_of_improvement, bootstrap_strata, percentile_interval,
-    probability_of_improvement,
+    average_probability_of_improvement, bootstrap, pairs, percentile_interval,
+    probability_of_improvement, Resamples,
 };
 use super::table::{pretty, raw};
 use super::ReportConfig;
@@ -37,12 +37,9 @@ impl Improvement {
     /// The probability of improvement of `a` over `b` with its interval from independent
     /// resamples of each side.
     pub fn of(a: &[f64], b: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
-        let resamples = bootstrap_strata(
-            &[(a, b)],
-            |s| probability_of_improvement(&s[0].0, &s[0].1),
-            cfg.bootstrap_reps,
-            rng,
-        );
+        let resamples = bootstrap(&[a, b], cfg.resamples(Resamples::Table), rng, |s| {
+            probability_of_improvement(&s[0], &s[1])
+        });
         Self::new(
             probability_of_improvement(a, b),
             &resamples,
@@ -54,19 +51,13 @@ impl Improvement {
     /// The probability averaged over strata (`(a, b)` pairs: the values of p), with its
     /// stratified-bootstrap interval.
     pub fn across(strata: &[(Vec<f64>, Vec<f64>)], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
-        let refs: Vec<(&[f64], &[f64])> = strata
-            .iter()
-            .map(|(x, y)| (x.as_slice(), y.as_slice()))
-            .collect();
-        let resamples = bootstrap_strata(
-            &refs,
-            average_probability_of_improvement,
-            cfg.bootstrap_reps,
-            rng,
-        );
+        let samples: Vec<&[f64]> = strata.iter().flat_map(|(x, y)| [&x[..], &y[..]]).collect();
+        let resamples = bootstrap(&samples, cfg.resamples(Resamples::Table), rng, |s| {
+            average_probability_of_improvement(pairs(s))
+        });
         let sizes = strata.iter().map(|(x, y)| (x.len(), y.len())).collect();
         Self::new(
-            average_probability_of_improvement(strata),
+            average_probability_of_improvement(pairs(&samples)),
             &resamples,
             cfg,
             sizes,

@@ -10,7 +10,7 @@ use super::cells::cells;
 use super::figures::{color, palette, save, Axes, Band, Panel};
 use super::paper;
 use super::runs::RunInfo;
-use super::stats::{bootstrap_ci, mean};
+use super::stats::{bootstrap_ci, mean, Resamples};
 use super::table::{pretty, raw, Table};
 use super::ReportConfig;
 use crate::config::Config;
@@ -218,7 +218,8 @@ fn rows(
         r.extend(extra.iter().cloned());
         for (m, d) in metrics {
             let v: Vec<f64> = g.seeds.iter().filter_map(|e| m(&e.report)).collect();
-            let (lo, hi) = bootstrap_ci(&v, mean, cfg.bootstrap_reps, cfg.confidence, rng);
+            let reps = cfg.resamples(Resamples::Table);
+            let (lo, hi) = bootstrap_ci(&v, mean, reps, cfg.confidence, rng);
             let mu = if v.is_empty() { None } else { Some(mean(&v)) };
             // A settling time exists only for seeds that settle: say over how many.
             let over = if v.len() < g.seeds.len() {

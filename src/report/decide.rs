@@ -266,10 +266,13 @@ mod tests {
 
     #[test]
     fn large_effect_reads_each_side_of_0_75() {
-        use crate::report::stats::{bootstrap_ci2, probability_of_improvement};
+        use crate::report::stats::{bootstrap, percentile_interval, probability_of_improvement};
         let ci = |x: &[f64], y: &[f64]| {
             let mut rng: crate::rng::RunRng = rand::SeedableRng::seed_from_u64(1);
-            bootstrap_ci2(x, y, probability_of_improvement, 4000, 0.95, &mut rng)
+            let p = bootstrap(&[x, y], 4000, &mut rng, |s| {
+                probability_of_improvement(&s[0], &s[1])
+            });
+            percentile_interval(&p, 0.95)
         };
         // Every X above every Y: P = 1 in every resample.
         let high: Vec<f64> = (0..20).map(|i| 100.0 + i as f64).collect();

@@ -8,7 +8,7 @@ use plotters::prelude::*;
 
 use super::cells::cells;
 use super::runs::{curves, RunInfo};
-use super::stats::{bootstrap_ci, iqm, mean};
+use super::stats::{bootstrap_ci, iqm, mean, Resamples};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
@@ -69,7 +69,7 @@ pub fn smooth(v: &[f64], w: usize) -> Vec<f64> {
 /// sample-efficiency curves): one diverging seed would otherwise carry a mean off the scale.
 pub fn band(curves: &[Vec<f64>], cfg: &ReportConfig, rng: &mut RunRng) -> Vec<(f64, f64, f64)> {
     let len = curves.iter().map(Vec::len).min().unwrap_or(0);
-    let reps = cfg.bootstrap_reps.min(1000);
+    let reps = cfg.resamples(Resamples::Band);
     (0..len)
         .map(|e| {
             let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();

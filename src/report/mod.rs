@@ -33,7 +33,7 @@ use table::{pretty, raw, Table};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReportConfig {
-    /// Bootstrap resamples per interval.
+    /// Bootstrap resamples per interval of a table (fewer for some: [`stats::Resamples`]).
     pub bootstrap_reps: usize,
     /// Seed of the bootstrap.
     pub bootstrap_seed: u64,
@@ -62,7 +62,7 @@ impl Default for ReportConfig {
         // The per-run metrics' defaults are theirs, defined once.
         let m = MetricSettings::default();
         Self {
-            bootstrap_reps: 10_000,
+            bootstrap_reps: stats::TABLE_RESAMPLES,
             bootstrap_seed: 0,
             confidence: 0.95,
             threshold: m.threshold,
@@ -76,6 +76,11 @@ impl Default for ReportConfig {
 }
 
 impl ReportConfig {
+    /// Resamples of an interval of this kind.
+    pub fn resamples(&self, what: stats::Resamples) -> usize {
+        what.count(self.bootstrap_reps)
+    }
+
     /// The per-run metric settings of this report.
     pub fn metrics(&self) -> MetricSettings {
         MetricSettings {
@@ -146,8 +151,8 @@ pub struct Aggregate {
 
 impl Aggregate {
     fn of(values: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
-        let (lo, hi) =
-            stats::bootstrap_ci(values, stats::mean, cfg.bootstrap_reps, cfg.confidence, rng);
+        let reps = cfg.resamples(stats::Resamples::Table);
+        let (lo, hi) = stats::bootstrap_ci(values, stats::mean, reps, cfg.confidence, rng);
         Self {
             n: values.len(),
             mean: stats::mean(values),
@@ -491,7 +496,7 @@ pub fn report(
         cfg.threshold,
         cfg.window,
         cfg.confidence * 100.0,
-        cfg.bootstrap_reps
+        cfg.resamples(stats::Resamples::Table)
     );
     let failures: Vec<String> = cells
         .iter()

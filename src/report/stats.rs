@@ -19,9 +19,81 @@ pub fn iqm(v: &[f64]) -> f64 {
     mean(&s[cut..s.len() - cut])
 }
 
-/// Percentile-bootstrap interval of `statistic` at `confidence`, from `reps` resamples of the
-/// runs with replacement (one task per cell, so rliable's stratified bootstrap resamples the
-/// seeds of the cell). NaN bounds for an empty sample.
+/// Default of `report.bootstrap_reps`: resamples of every interval in the tables. At 10 000
+/// the Monte Carlo error of a 2.5 % or 97.5 % point is a small fraction of the interval's
+/// width (percentile intervals want about a thousand at the least; Efron and Tibshirani 1993).
+pub const TABLE_RESAMPLES: usize = 10_000;
+
+/// At most this many resamples for the interval of a Kaplan-Meier median (episodes to the
+/// threshold). Each resample rebuilds a Kaplan-Meier estimate, and the median is an episode
+/// shared by many resamples (few distinct values), so more resamples move its interval by a
+/// tie or none; the cap keeps the committed intervals as they were first drawn.
+pub const KM_MEDIAN_RESAMPLES: usize = 2_000;
+
+/// At most this many resamples per point of a figure's band (a learning curve has one per
+/// episode, a performance profile one per tau): thousands of intervals per figure, drawn at
+/// the resolution of a pixel, where more resamples would only cost run time.
+pub const BAND_RESAMPLES: usize = 1_000;
+
+/// What an interval is of, which caps the resamples it draws ([`Resamples::count`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resamples {
+    /// A table's interval: `report.bootstrap_reps` resamples.
+    Table,
+    /// A Kaplan-Meier median's: at most [`KM_MEDIAN_RESAMPLES`].
+    KmMedian,
+    /// A point of a figure's band: at most [`BAND_RESAMPLES`].
+    Band,
+}
+
+impl Resamples {
+    /// Resamples drawn for this interval when the report asks for `bootstrap_reps`.
+    pub fn count(self, bootstrap_reps: usize) -> usize {
+        match self {
+            Resamples::Table => bootstrap_reps,
+            Resamples::KmMedian => bootstrap_reps.min(KM_MEDIAN_RESAMPLES),
+            Resamples::Band => bootstrap_reps.min(BAND_RESAMPLES),
+        }
+    }
+}
+
+/// The one bootstrap of the report: `reps` times, every sample of `samples` drawn again with
+/// replacement on its own (the first sample first, element by element), and `statistic` of
+/// the resampled samples, in the order drawn. The scheme is the list: one sample `&[v]`; two
+/// independent samples `&[x, y]` (rliable's stratified bootstrap, the strata being two
+/// algorithms' runs); strata of pairs `&[x1, y1, x2, y2, ...]` (see [`pairs`]). Empty if
+/// there is no sample or any sample is empty.
+pub fn bootstrap<T: Copy, R>(
+    samples: &[&[T]],
+    reps: usize,
+    rng: &mut RunRng,
+    mut statistic: impl FnMut(&[Vec<T>]) -> R,
+) -> Vec<R> {
+    if samples.is_empty() || samples.iter().any(|s| s.is_empty()) {
+        return Vec::new();
+    }
+    let mut resample: Vec<Vec<T>> = samples.iter().map(|s| s.to_vec()).collect();
+    (0..reps)
+        .map(|_| {
+            for (s, r) in samples.iter().zip(resample.iter_mut()) {
+                r.iter_mut()
+                    .for_each(|v| *v = s[rng.random_range(0..s.len())]);
+            }
+            statistic(&resample)
+        })
+        .collect()
+}
+
+/// A flat list of samples `[x1, y1, x2, y2, ...]` (as [`bootstrap`] takes strata) as the
+/// strata's pairs `(x_i, y_i)`.
+pub fn pairs<S: AsRef<[f64]>>(samples: &[S]) -> impl Iterator<Item = (&[f64], &[f64])> {
+    samples
+        .chunks_exact(2)
+        .map(|p| (p[0].as_ref(), p[1].as_ref()))
+}
+
+/// The percentile interval at `confidence` of `statistic` of one sample `v`, from `reps`
+/// resamples of it ([`bootstrap`], [`percentile_interval`]). NaN bounds for an empty sample.
 pub fn bootstrap_ci(
     v: &[f64],
     statistic: fn(&[f64]) -> f64,
@@ -29,24 +101,8 @@ pub fn bootstrap_ci(
     confidence: f64,
     rng: &mut RunRng,
 ) -> (f64, f64) {
-    if v.is_empty() || reps == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let mut resample = vec![0.0; v.len()];
-    let mut stats: Vec<f64> = (0..reps)
-        .map(|_| {
-            for x in resample.iter_mut() {
-                *x = v[rng.random_range(0..v.len())];
-            }
-            statistic(&resample)
-        })
-        .collect();
-    stats.sort_by(f64::total_cmp);
-    let tail = (1.0 - confidence) / 2.0;
-    (
-        crate::metrics::quantile(&stats, tail),
-        crate::metrics::quantile(&stats, 1.0 - tail),
-    )
+    let stats = bootstrap(&[v], reps, rng, |s| statistic(&s[0]));
+    percentile_interval(&stats, confidence)
 }
 
 /// Probability of improvement P(X > Y) + P(X = Y) / 2 of a run of X over a run of Y (the
@@ -71,92 +127,50 @@ pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> f64 {
     wins / (x.len() * y.len()) as f64
 }
 
-/// Percentile-bootstrap interval of a statistic of two independent samples, resampling each
-/// with replacement on its own (rliable's stratified bootstrap: the strata are the two
-/// algorithms' runs).
-pub fn bootstrap_ci2(
-    x: &[f64],
-    y: &[f64],
-    statistic: fn(&[f64], &[f64]) -> f64,
-    reps: usize,
-    confidence: f64,
-    rng: &mut RunRng,
-) -> (f64, f64) {
-    bootstrap_ci_strata(
-        &[(x, y)],
-        |s| statistic(&s[0].0, &s[0].1),
-        reps,
-        confidence,
-        rng,
-    )
-}
-
 /// Mean over strata (tasks: here the values of p) of the probability of improvement of X over
 /// Y within each: rliable's average probability of improvement across tasks. NaN if any
 /// stratum has an empty side.
-pub fn average_probability_of_improvement(strata: &[(Vec<f64>, Vec<f64>)]) -> f64 {
+pub fn average_probability_of_improvement<'a>(
+    strata: impl IntoIterator<Item = (&'a [f64], &'a [f64])>,
+) -> f64 {
     mean(
         &strata
-            .iter()
+            .into_iter()
             .map(|(x, y)| probability_of_improvement(x, y))
             .collect::<Vec<_>>(),
     )
 }
 
-/// Percentile-bootstrap interval of a statistic of paired samples (X, Y) in several strata,
-/// resampling every sample of every stratum with replacement on its own (rliable's stratified
-/// bootstrap), X before Y, stratum by stratum. NaN bounds if any sample is empty.
-pub fn bootstrap_ci_strata(
-    strata: &[(&[f64], &[f64])],
-    statistic: impl Fn(&[(Vec<f64>, Vec<f64>)]) -> f64,
-    reps: usize,
-    confidence: f64,
-    rng: &mut RunRng,
-) -> (f64, f64) {
-    percentile_interval(&bootstrap_strata(strata, statistic, reps, rng), confidence)
-}
-
-/// The statistic of `reps` stratified resamples (as [`bootstrap_ci_strata`] draws them),
-/// sorted; empty if any sample is empty.
-pub fn bootstrap_strata(
-    strata: &[(&[f64], &[f64])],
-    statistic: impl Fn(&[(Vec<f64>, Vec<f64>)]) -> f64,
-    reps: usize,
-    rng: &mut RunRng,
-) -> Vec<f64> {
-    if strata.is_empty() || strata.iter().any(|(x, y)| x.is_empty() || y.is_empty()) {
-        return Vec::new();
-    }
-    let mut resample: Vec<(Vec<f64>, Vec<f64>)> = strata
-        .iter()
-        .map(|(x, y)| (vec![0.0; x.len()], vec![0.0; y.len()]))
-        .collect();
-    let mut stats: Vec<f64> = (0..reps)
-        .map(|_| {
-            for ((x, y), (rx, ry)) in strata.iter().zip(resample.iter_mut()) {
-                rx.iter_mut()
-                    .for_each(|v| *v = x[rng.random_range(0..x.len())]);
-                ry.iter_mut()
-                    .for_each(|v| *v = y[rng.random_range(0..y.len())]);
-            }
-            statistic(&resample)
-        })
-        .collect();
-    stats.sort_by(f64::total_cmp);
-    stats
-}
-
-/// The central percentile interval at `confidence` of sorted resampled statistics
-/// (interpolated quantiles); NaN bounds for none.
-pub fn percentile_interval(sorted: &[f64], confidence: f64) -> (f64, f64) {
+/// The one percentile rule of the report: the central interval at `confidence` of the
+/// resampled statistics `stats` (in any order), its bounds the `(1 - confidence) / 2` and
+/// `(1 + confidence) / 2` quantiles interpolated linearly between the order statistics
+/// (Hyndman and Fan's type 7, numpy's default, as [`crate::metrics::quantile`] computes it).
+/// NaN statistics are dropped; NaN bounds for none. An infinite statistic (a Kaplan-Meier
+/// median never reached) bounds the interval where it carries any weight: between a finite
+/// value and infinity the quantile is infinite.
+pub fn percentile_interval(stats: &[f64], confidence: f64) -> (f64, f64) {
+    let mut sorted: Vec<f64> = stats.iter().copied().filter(|x| !x.is_nan()).collect();
     if sorted.is_empty() {
         return (f64::NAN, f64::NAN);
     }
+    sorted.sort_by(f64::total_cmp);
     let tail = (1.0 - confidence) / 2.0;
-    (
-        crate::metrics::quantile(sorted, tail),
-        crate::metrics::quantile(sorted, 1.0 - tail),
-    )
+    (quantile(&sorted, tail), quantile(&sorted, 1.0 - tail))
+}
+
+/// The type-7 quantile `q` of sorted values without NaN, infinities taken as limits.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    let (a, b) = (sorted[lo], sorted[hi]);
+    let w = pos - lo as f64;
+    if a.is_finite() && b.is_finite() {
+        a + (b - a) * w
+    } else if w == 0.0 || a == b || a == f64::NEG_INFINITY {
+        a
+    } else {
+        b
+    }
 }
 
 /// Share of `scores` above `tau` for each `tau` (a performance profile; rliable's run-score
@@ -173,11 +187,121 @@ mod tests {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Exp};
 
+    /// The interval of P(X > Y), each side resampled on its own.
+    fn poi_ci(x: &[f64], y: &[f64], reps: usize, confidence: f64, rng: &mut RunRng) -> (f64, f64) {
+        let p = bootstrap(&[x, y], reps, rng, |s| {
+            probability_of_improvement(&s[0], &s[1])
+        });
+        percentile_interval(&p, confidence)
+    }
+
+    /// The interval of the average P(X > Y) over strata, every sample resampled on its own.
+    fn strata_ci(
+        strata: &[(&[f64], &[f64])],
+        reps: usize,
+        confidence: f64,
+        rng: &mut RunRng,
+    ) -> (f64, f64) {
+        let samples: Vec<&[f64]> = strata.iter().flat_map(|&(x, y)| [x, y]).collect();
+        let p = bootstrap(&samples, reps, rng, |s| {
+            average_probability_of_improvement(pairs(s))
+        });
+        percentile_interval(&p, confidence)
+    }
+
     #[test]
     fn iqm_trims_a_quarter_from_each_end() {
         assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 100.0, -50.0, 5.0, 6.0]), 3.5);
         assert_eq!(iqm(&[7.0]), 7.0);
         assert_eq!(iqm(&[1.0, 2.0, 3.0]), 2.0);
+    }
+
+    #[test]
+    fn the_percentile_rule_interpolates_between_order_statistics() {
+        // 0, 1, ..., 100: the 2.5 % point sits at position 2.5, the 97.5 % at 97.5.
+        // (Up to the rounding of 1 - 0.95 in binary.)
+        let near = |(lo, hi): (f64, f64), (a, b): (f64, f64)| {
+            assert!(
+                (lo - a).abs() < 1e-12 && (hi - b).abs() < 1e-12,
+                "[{lo}, {hi}]"
+            );
+        };
+        let v: Vec<f64> = (0..=100).map(f64::from).collect();
+        near(percentile_interval(&v, 0.95), (2.5, 97.5));
+        // In any order, with NaN dropped.
+        let mut shuffled: Vec<f64> = v.iter().rev().copied().collect();
+        shuffled.insert(40, f64::NAN);
+        assert_eq!(
+            percentile_interval(&shuffled, 0.95),
+            percentile_interval(&v, 0.95)
+        );
+        near(percentile_interval(&v, 0.9), (5.0, 95.0));
+        // As the metrics' quantile, on values with no infinity.
+        let w = [3.0, -1.0, 7.5, 2.0, 2.0, 10.0, 0.25];
+        let (lo, hi) = percentile_interval(&w, 0.8);
+        let tail = (1.0 - 0.8) / 2.0;
+        assert_eq!(lo, crate::metrics::quantile(&w, tail));
+        assert_eq!(hi, crate::metrics::quantile(&w, 1.0 - tail));
+        // An interval between 10 and 20 at position 0.25: 12.5.
+        assert_eq!(percentile_interval(&[10.0, 20.0], 0.5), (12.5, 17.5));
+        assert!(percentile_interval(&[], 0.95).0.is_nan());
+        assert!(percentile_interval(&[f64::NAN], 0.95).1.is_nan());
+    }
+
+    #[test]
+    fn the_percentile_rule_takes_infinities_as_limits() {
+        let inf = f64::INFINITY;
+        // Four of five medians reached: the upper point (position 3.9) has weight on infinity.
+        let v = [300.0, 310.0, 320.0, 330.0, inf];
+        assert_eq!(percentile_interval(&v, 0.95), (301.0, inf));
+        // At an order statistic exactly (position 3 of 5 values at the 75 % point) it is finite.
+        assert_eq!(percentile_interval(&v, 0.5), (310.0, 330.0));
+        assert_eq!(percentile_interval(&[inf, inf, inf], 0.95), (inf, inf));
+        let low = [-inf, -inf, 1.0, 2.0];
+        assert_eq!(percentile_interval(&low, 0.95).0, -inf);
+        assert_eq!(percentile_interval(&[-inf, 0.0], 0.0), (-inf, -inf));
+    }
+
+    #[test]
+    fn the_bootstrap_resamples_each_sample_on_its_own_reproducibly() {
+        let (x, y) = ([1.0, 2.0, 3.0], [10.0, 20.0]);
+        let mut rng = RunRng::seed_from_u64(7);
+        let draws = bootstrap(&[&x[..], &y[..]], 200, &mut rng, |s| s.to_vec());
+        assert_eq!(draws.len(), 200);
+        for d in &draws {
+            assert_eq!((d[0].len(), d[1].len()), (3, 2));
+            assert!(d[0].iter().all(|v| x.contains(v)) && d[1].iter().all(|v| y.contains(v)));
+        }
+        // With replacement: some resample repeats a value.
+        assert!(draws.iter().any(|d| d[0][0] == d[0][1]));
+        // The same seed draws the same resamples; a resample per element, sample by sample.
+        let again = bootstrap(&[&x[..], &y[..]], 200, &mut RunRng::seed_from_u64(7), |s| {
+            s.to_vec()
+        });
+        assert_eq!(draws, again);
+        let mut by_hand = RunRng::seed_from_u64(7);
+        let mut first: Vec<f64> = (0..3).map(|_| x[by_hand.random_range(0..3)]).collect();
+        first.extend((0..2).map(|_| y[by_hand.random_range(0..2)]));
+        assert_eq!([draws[0][0].clone(), draws[0][1].clone()].concat(), first);
+        // Nothing to resample: no statistic.
+        let empty: [f64; 0] = [];
+        assert!(bootstrap(&[&x[..], &empty[..]], 10, &mut rng, |_| 0.0).is_empty());
+        assert!(bootstrap::<f64, f64>(&[], 10, &mut rng, |_| 0.0).is_empty());
+        assert!(bootstrap_ci(&empty, mean, 10, 0.95, &mut rng).0.is_nan());
+    }
+
+    #[test]
+    fn resample_counts_are_capped_by_what_the_interval_is_of() {
+        assert_eq!(Resamples::Table.count(TABLE_RESAMPLES), TABLE_RESAMPLES);
+        assert_eq!(
+            Resamples::KmMedian.count(TABLE_RESAMPLES),
+            KM_MEDIAN_RESAMPLES
+        );
+        assert_eq!(Resamples::Band.count(TABLE_RESAMPLES), BAND_RESAMPLES);
+        // A smaller report.bootstrap_reps lowers every count.
+        for r in [Resamples::Table, Resamples::KmMedian, Resamples::Band] {
+            assert_eq!(r.count(500), 500);
+        }
     }
 
     #[test]
@@ -194,8 +318,7 @@ mod tests {
             .filter(|_| {
                 let a: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
                 let b: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
-                let (lo, hi) =
-                    bootstrap_ci2(&a, &b, probability_of_improvement, 1000, 0.95, &mut rng);
+                let (lo, hi) = poi_ci(&a, &b, 1000, 0.95, &mut rng);
                 lo <= 0.5 && 0.5 <= hi
             })
             .count();
@@ -206,8 +329,7 @@ mod tests {
         let above: Vec<f64> = y.iter().map(|v| v + 100.0).collect();
         assert_eq!(probability_of_improvement(&above, &y), 1.0);
         assert_eq!(probability_of_improvement(&y, &above), 0.0);
-        let (lo, hi) = bootstrap_ci2(&above, &y, probability_of_improvement, 500, 0.95, &mut rng);
-        assert_eq!((lo, hi), (1.0, 1.0));
+        assert_eq!(poi_ci(&above, &y, 500, 0.95, &mut rng), (1.0, 1.0));
         // A hand count: x = [1, 2, 3], y = [2, 2]: wins 0 + 1 + 2, ties 2 * 0.5... over 6.
         assert_eq!(
             probability_of_improvement(&[1.0, 2.0, 3.0], &[2.0, 2.0]),
@@ -220,38 +342,28 @@ mod tests {
         let (low, high) = (vec![1.0, 2.0, 3.0], vec![10.0, 11.0]);
         // X ahead in one stratum, behind in the other: no improvement on average, whatever the
         // strata's sizes.
-        let mixed = [(high.clone(), low.clone()), (low.clone(), high.clone())];
-        assert_eq!(average_probability_of_improvement(&mixed), 0.5);
+        let mixed = [(&high[..], &low[..]), (&low[..], &high[..])];
+        assert_eq!(average_probability_of_improvement(mixed), 0.5);
         // A hand count per stratum: 1 and 3 / 6 (see below), averaged.
         let hand = [
-            (high.clone(), low.clone()),
-            (vec![1.0, 2.0, 3.0], vec![2.0, 2.0]),
+            (&high[..], &low[..]),
+            (&[1.0, 2.0, 3.0][..], &[2.0, 2.0][..]),
         ];
-        assert_eq!(average_probability_of_improvement(&hand), 0.75);
+        assert_eq!(average_probability_of_improvement(hand), 0.75);
+        // The flat list of samples reads as the same strata.
+        let flat = [high.clone(), low.clone(), low.clone(), high.clone()];
+        assert_eq!(average_probability_of_improvement(pairs(&flat)), 0.5);
         let mut rng = RunRng::seed_from_u64(5);
         // Every resample of a stratum where X is always ahead keeps it ahead.
         let ahead: Vec<(&[f64], &[f64])> = vec![(&high, &low), (&high, &low)];
-        let (lo, hi) = bootstrap_ci_strata(
-            &ahead,
-            average_probability_of_improvement,
-            300,
-            0.95,
-            &mut rng,
-        );
-        assert_eq!((lo, hi), (1.0, 1.0));
+        assert_eq!(strata_ci(&ahead, 300, 0.95, &mut rng), (1.0, 1.0));
         // One stratum is the two-sample bootstrap, draw for draw.
         let dist = Exp::new(1.0).unwrap();
         let x: Vec<f64> = (0..7).map(|_| dist.sample(&mut rng)).collect();
         let y: Vec<f64> = (0..5).map(|_| dist.sample(&mut rng)).collect();
         let (mut r1, mut r2) = (RunRng::seed_from_u64(9), RunRng::seed_from_u64(9));
-        let two = bootstrap_ci2(&x, &y, probability_of_improvement, 400, 0.9, &mut r1);
-        let one = bootstrap_ci_strata(
-            &[(&x, &y)],
-            average_probability_of_improvement,
-            400,
-            0.9,
-            &mut r2,
-        );
+        let two = poi_ci(&x, &y, 400, 0.9, &mut r1);
+        let one = strata_ci(&[(&x, &y)], 400, 0.9, &mut r2);
         assert_eq!(two, one);
         // Three strata of 5 against 5 runs of one law: the interval holds 0.5 at about its
         // nominal rate, and is narrower than one stratum's.
@@ -265,23 +377,10 @@ mod tests {
                 .iter()
                 .map(|(a, b)| (a.as_slice(), b.as_slice()))
                 .collect();
-            let (lo, hi) = bootstrap_ci_strata(
-                &refs,
-                average_probability_of_improvement,
-                500,
-                0.95,
-                &mut rng,
-            );
+            let (lo, hi) = strata_ci(&refs, 500, 0.95, &mut rng);
             covered += usize::from(lo <= 0.5 && 0.5 <= hi);
             width3 += hi - lo;
-            let (lo1, hi1) = bootstrap_ci2(
-                &s[0].0,
-                &s[0].1,
-                probability_of_improvement,
-                500,
-                0.95,
-                &mut rng,
-            );
+            let (lo1, hi1) = poi_ci(&s[0].0, &s[0].1, 500, 0.95, &mut rng);
             width1 += hi1 - lo1;
         }
         let rate = covered as f64 / trials as f64;

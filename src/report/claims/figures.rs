@@ -5,7 +5,7 @@ use std::path::Path;
 
 use super::CellRuns;
 use crate::report::figures::{color, palette, save, Axes, Band, Panel};
-use crate::report::stats::performance_profile;
+use crate::report::stats::{bootstrap, percentile_interval, performance_profile, Resamples};
 use crate::report::survival::{kaplan_meier, reached_by};
 use crate::report::ReportConfig;
 use crate::rng::RunRng;
@@ -18,7 +18,6 @@ pub(super) fn figures(
     cfg: &ReportConfig,
     rng: &mut RunRng,
 ) -> anyhow::Result<()> {
-    use rand::RngExt;
     let mut ps: Vec<f64> = cells.iter().map(|c| c.p).collect();
     ps.sort_by(f64::total_cmp);
     ps.dedup();
@@ -39,7 +38,7 @@ pub(super) fn figures(
     let taus: Vec<f64> = (0..=((hi_tau - lo_tau) as usize))
         .map(|i| lo_tau + i as f64)
         .collect();
-    let reps = cfg.bootstrap_reps.min(1000);
+    let reps = cfg.resamples(Resamples::Band);
     let (mut km_panels, mut profile_panels) = (Vec::new(), Vec::new());
     for &p in &ps {
         let (mut km_bands, mut profile_bands) = (Vec::new(), Vec::new());
@@ -58,24 +57,14 @@ pub(super) fn figures(
             });
             let scores = c.scores();
             let profile = performance_profile(&scores, &taus);
-            let boots: Vec<Vec<f64>> = (0..reps)
-                .map(|_| {
-                    let sample: Vec<f64> = (0..scores.len())
-                        .map(|_| scores[rng.random_range(0..scores.len())])
-                        .collect();
-                    performance_profile(&sample, &taus)
-                })
-                .collect();
-            let tail = (1.0 - cfg.confidence) / 2.0;
+            let boots = bootstrap(&[&scores[..]], reps, rng, |s| {
+                performance_profile(&s[0], &taus)
+            });
             let points = (0..taus.len())
                 .map(|k| {
-                    let mut at: Vec<f64> = boots.iter().map(|b| b[k]).collect();
-                    at.sort_by(f64::total_cmp);
-                    (
-                        profile[k],
-                        crate::metrics::quantile(&at, tail),
-                        crate::metrics::quantile(&at, 1.0 - tail),
-                    )
+                    let at: Vec<f64> = boots.iter().map(|b| b[k]).collect();
+                    let (lo, hi) = percentile_interval(&at, cfg.confidence);
+                    (profile[k], lo, hi)
                 })
                 .collect();
             profile_bands.push(Band {

@@ -8,6 +8,7 @@ use crate::replay::Algorithm;
 use crate::report::comparison::{
     decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
 };
+use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
 use crate::rng::RunRng;
 
@@ -98,7 +99,7 @@ pub(super) fn improvement(
          (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
          Mann-Whitney U statistic over n m). 0.5: no difference. {pct} percentile intervals from {} bootstrap resamples, \
          each algorithm's runs resampled on their own. {}\n\n",
-        cfg.bootstrap_reps,
+        cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
     );
     let md = t.write_all(out, "improvement", &intro, "Probability of improvement")?;

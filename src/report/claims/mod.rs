@@ -15,7 +15,7 @@ use super::cells::{cells, CellColumns, CellKey};
 use super::metrics::RunMetrics;
 use super::pairing::SeedScores;
 use super::runs::RunInfo;
-use super::stats::{bootstrap_ci, iqm, mean};
+use super::stats::{bootstrap, bootstrap_ci, iqm, mean, Resamples};
 use super::survival::{km_median, Time};
 use super::table::{pretty, raw, Table};
 use super::ReportConfig;
@@ -106,19 +106,13 @@ fn km_median_ci(
     cfg: &ReportConfig,
     rng: &mut RunRng,
 ) -> (Option<usize>, Option<usize>) {
-    use rand::RngExt;
-    let reps = cfg.bootstrap_reps.min(2000);
-    if times.is_empty() || reps == 0 {
+    let reps = cfg.resamples(Resamples::KmMedian);
+    let mut medians = bootstrap(&[times], reps, rng, |s| {
+        km_median(&s[0]).map_or(f64::INFINITY, |e| e as f64)
+    });
+    if medians.is_empty() {
         return (None, None);
     }
-    let mut medians: Vec<f64> = (0..reps)
-        .map(|_| {
-            let sample: Vec<Time> = (0..times.len())
-                .map(|_| times[rng.random_range(0..times.len())])
-                .collect();
-            km_median(&sample).map_or(f64::INFINITY, |e| e as f64)
-        })
-        .collect();
     medians.sort_by(f64::total_cmp);
     let tail = (1.0 - cfg.confidence) / 2.0;
     let q = |f: f64| {
@@ -187,8 +181,9 @@ pub fn write(
     );
     for c in &cells {
         let scores = c.finished_scores();
-        let (mlo, mhi) = bootstrap_ci(&scores, mean, cfg.bootstrap_reps, cfg.confidence, &mut rng);
-        let (ilo, ihi) = bootstrap_ci(&scores, iqm, cfg.bootstrap_reps, cfg.confidence, &mut rng);
+        let reps = cfg.resamples(Resamples::Table);
+        let (mlo, mhi) = bootstrap_ci(&scores, mean, reps, cfg.confidence, &mut rng);
+        let (ilo, ihi) = bootstrap_ci(&scores, iqm, reps, cfg.confidence, &mut rng);
         let times = c.times();
         let median = km_median(&times);
         let (klo, khi) = km_median_ci(&times, cfg, &mut rng);
@@ -256,10 +251,10 @@ pub fn write(
          Runs: finished and failed; the mean and IQM are over the finished ones, and a failed run scores worst in the probabilities \
          of improvement and the performance profile.\n\n",
         cfg.late_stage_text(&lengths),
-        cfg.bootstrap_reps,
+        cfg.resamples(Resamples::Table),
         cfg.threshold,
         cfg.window,
-        cfg.bootstrap_reps.min(2000),
+        cfg.resamples(Resamples::KmMedian),
         cfg.threshold,
         cfg.collapse_below,
     );

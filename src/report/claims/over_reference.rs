@@ -8,6 +8,7 @@ use crate::report::cells::{CellColumns, CellKey};
 use crate::report::comparison::{
     decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
 };
+use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
 use crate::rng::RunRng;
 
@@ -79,7 +80,7 @@ pub(super) fn over_reference(
          comparison here shares the reference's runs: a lucky or unlucky reference moves them all together, which the \
          family-wise column allows for. {}\n\n",
         cfg.reference,
-        cfg.bootstrap_reps,
+        cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
     );
     let mut md = t.write_all(
@@ -182,7 +183,7 @@ pub(super) fn over_reference_across_p(
          and the reference ran, each p weighing the same (rliable's average probability of improvement across tasks). \
          {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. {}\n\n",
         cfg.reference,
-        cfg.bootstrap_reps,
+        cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
     );
     Ok(t.write_all(

@@ -9,6 +9,7 @@ use crate::report::comparison::{
     decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
 };
 use crate::report::metrics::RunMetrics;
+use crate::report::stats::Resamples;
 use crate::report::table::{pretty, raw};
 use crate::report::ReportConfig;
 use crate::rng::RunRng;
@@ -186,7 +187,7 @@ pub(super) fn verdicts(
          reward and variance. {pct} percentile intervals from {} bootstrap resamples, each algorithm's runs resampled on \
          their own. The claim holds when the interval lies above 0.5 and does not hold when it lies below. {}\n\n",
         cfg.threshold,
-        cfg.bootstrap_reps,
+        cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
     );
     Ok(t.write_all(
