@@ -25,14 +25,18 @@ pub fn iqm(v: &[f64]) -> f64 {
 pub const TABLE_RESAMPLES: usize = 10_000;
 
 /// At most this many resamples for the interval of a Kaplan-Meier median (episodes to the
-/// threshold). Each resample rebuilds a Kaplan-Meier estimate, and the median is an episode
-/// shared by many resamples (few distinct values), so more resamples move its interval by a
-/// tie or none; the cap keeps the committed intervals as they were first drawn.
+/// threshold). Each resample rebuilds a Kaplan-Meier estimate, and the median takes few
+/// distinct values (episodes of the cell's own runs), each drawn by far more than 1 in 2000
+/// resamples: the 2.5 and 97.5 % points fall inside runs of ties (in every committed report
+/// the interpolated bounds are the nearest-rank ones). The cap was set with the statistic and
+/// is kept so that the committed intervals, and those drawn after them from the same stream,
+/// stay as they were drawn.
 pub const KM_MEDIAN_RESAMPLES: usize = 2_000;
 
 /// At most this many resamples per point of a figure's band (a learning curve has one per
-/// episode, a performance profile one per tau): thousands of intervals per figure, drawn at
-/// the resolution of a pixel, where more resamples would only cost run time.
+/// episode and cell, a performance profile one per tau): thousands of intervals per figure,
+/// drawn at the resolution of a pixel, where the Monte Carlo error of 1000 resamples does not
+/// show and more would only cost run time.
 pub const BAND_RESAMPLES: usize = 1_000;
 
 /// What an interval is of, which caps the resamples it draws ([`Resamples::count`]).

@@ -15,7 +15,7 @@ use super::cells::{cells, CellColumns, CellKey};
 use super::metrics::RunMetrics;
 use super::pairing::SeedScores;
 use super::runs::RunInfo;
-use super::stats::{bootstrap, bootstrap_ci, iqm, mean, Resamples};
+use super::stats::{bootstrap, bootstrap_ci, iqm, mean, percentile_interval, Resamples};
 use super::survival::{km_median, Time};
 use super::table::{pretty, raw, Table};
 use super::ReportConfig;
@@ -99,31 +99,27 @@ fn finished<'a>(runs: &'a [RunInfo], metrics: &[(String, RunMetrics)]) -> Vec<Ce
         .collect()
 }
 
-/// The KM median's bootstrap interval (resampling the cell's runs); `None` bounds mean "not
-/// reached by half the runs within their length".
+/// The KM median's percentile interval from resamples of the cell's runs (interpolated
+/// between resampled medians, so a bound may fall between two episodes); `None` bounds mean
+/// "not reached by half the runs within their length" (some weight on a resample whose
+/// median was never reached).
 fn km_median_ci(
     times: &[Time],
     cfg: &ReportConfig,
     rng: &mut RunRng,
-) -> (Option<usize>, Option<usize>) {
+) -> (Option<f64>, Option<f64>) {
     let reps = cfg.resamples(Resamples::KmMedian);
-    let mut medians = bootstrap(&[times], reps, rng, |s| {
+    let medians = bootstrap(&[times], reps, rng, |s| {
         km_median(&s[0]).map_or(f64::INFINITY, |e| e as f64)
     });
-    if medians.is_empty() {
-        return (None, None);
-    }
-    medians.sort_by(f64::total_cmp);
-    let tail = (1.0 - cfg.confidence) / 2.0;
-    let q = |f: f64| {
-        let v = medians[((f * (reps - 1) as f64).round() as usize).min(reps - 1)];
-        v.is_finite().then_some(v as usize)
-    };
-    (q(tail), q(1.0 - tail))
+    let (lo, hi) = percentile_interval(&medians, cfg.confidence);
+    let reached = |v: f64| v.is_finite().then_some(v);
+    (reached(lo), reached(hi))
 }
 
-fn episodes_text(e: Option<usize>) -> String {
-    e.map_or("not reached".into(), |e| e.to_string())
+/// An episode (or a bound between two, rounded) for a pretty cell.
+fn episodes_text(e: Option<f64>) -> String {
+    e.map_or("not reached".into(), |e| pretty(Some(e), 0))
 }
 
 /// Writes `statistics`, `improvement`, `verdicts` and, with `report.reference` set,
@@ -211,7 +207,7 @@ pub fn write(
             ),
             format!(
                 "{} [{}, {}]",
-                episodes_text(median),
+                episodes_text(median.map(|e| e as f64)),
                 episodes_text(klo),
                 episodes_text(khi)
             ),
@@ -230,8 +226,8 @@ pub fn write(
             raw(Some(ilo)),
             raw(Some(ihi)),
             opt(median),
-            opt(klo),
-            opt(khi),
+            raw(klo),
+            raw(khi),
             reached.to_string(),
             collapses.to_string(),
         ]);
@@ -325,4 +321,44 @@ fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{km_median_ci, ReportConfig, RunRng, Time};
+
+    fn times(events: &[Option<usize>]) -> Vec<Time> {
+        events
+            .iter()
+            .map(|&event| Time {
+                event,
+                length: 2000,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn km_median_interval_is_the_percentile_rule_of_resampled_medians() {
+        let cfg = ReportConfig::default();
+        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(0);
+        // Every run at episode 600: every resample's median is 600.
+        let same = times(&[Some(600); 6]);
+        assert_eq!(
+            km_median_ci(&same, &cfg, &mut rng),
+            (Some(600.0), Some(600.0))
+        );
+        // Half the runs never reach it: many resamples have no median, so the upper bound is
+        // "not reached"; the lower one is a reached episode.
+        let half = times(&[Some(500), Some(700), Some(900), None, None, None]);
+        let (lo, hi) = km_median_ci(&half, &cfg, &mut rng);
+        assert_eq!(hi, None);
+        assert!(lo.is_some_and(|e| (500.0..=900.0).contains(&e)), "{lo:?}");
+        // No run, or no resample: no interval.
+        assert_eq!(km_median_ci(&[], &cfg, &mut rng), (None, None));
+        let none = ReportConfig {
+            bootstrap_reps: 0,
+            ..ReportConfig::default()
+        };
+        assert_eq!(km_median_ci(&half, &none, &mut rng), (None, None));
+    }
 }
