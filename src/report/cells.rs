@@ -353,6 +353,22 @@ impl CellColumns {
         v
     }
 
+    /// These columns as the first of a table of typed rows, each row naming its cell and p by
+    /// `cell` (p unused where the columns are [`CellColumns::without_p`]).
+    pub fn leading<'a, R>(
+        self,
+        cell: impl Fn(&R) -> (&CellKey, f64) + 'a,
+    ) -> crate::report::table::Columns<'a, R> {
+        let (headers, csv_headers) = (self.headers(), self.csv_headers());
+        crate::report::table::Columns::new().group(headers, csv_headers, move |r| {
+            let (key, p) = cell(r);
+            (
+                self.values(key, Some(p), true, self.variants),
+                self.values(key, Some(p), false, true),
+            )
+        })
+    }
+
     /// The cell's leading values for the Markdown and LaTeX table.
     pub fn pretty(&self, key: &CellKey, p: f64) -> Vec<String> {
         self.values(key, Some(p), true, self.variants)
@@ -361,15 +377,5 @@ impl CellColumns {
     /// The cell's leading values for the CSV.
     pub fn raw(&self, key: &CellKey, p: f64) -> Vec<String> {
         self.values(key, Some(p), false, true)
-    }
-
-    /// The leading values of the cell's setting and algorithm, for columns without p.
-    pub fn setting_pretty(&self, key: &CellKey) -> Vec<String> {
-        self.values(key, None, true, self.variants)
-    }
-
-    /// The same for the CSV.
-    pub fn setting_raw(&self, key: &CellKey) -> Vec<String> {
-        self.values(key, None, false, true)
     }
 }

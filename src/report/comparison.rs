@@ -7,7 +7,7 @@ use super::stats::{
     average_probability_of_improvement, bootstrap, pairs, percentile_interval,
     probability_of_improvement, Resamples,
 };
-use super::table::{pretty, raw};
+use super::table::{pretty, raw, Columns};
 use super::ReportConfig;
 use crate::rng::RunRng;
 
@@ -150,109 +150,141 @@ impl Words {
     }
 }
 
-/// The columns that end every comparing table, after its P cell: the verdict, the
-/// family-wise verdict (Holm over the table's comparisons), the large-effect reading, the
-/// smallest P the runs detect, and the runs a side an unresolved comparison's P would need.
-pub struct Decisions {
-    /// Markdown/LaTeX cells per comparison, in the order given.
-    pub pretty: Vec<Vec<String>>,
-    /// CSV cells per comparison.
-    pub raw: Vec<Vec<String>>,
+/// What one comparison of a table decides, for the columns that end every comparing table
+/// after its P cell ([`decision_columns`]): the verdict, the family-wise verdict (Holm over
+/// the table's comparisons), the large-effect reading, the smallest P the runs detect, and
+/// the runs a side an unresolved comparison's P would need.
+#[derive(Debug, Clone, Copy)]
+pub struct Decision {
+    /// How the table words its verdicts.
+    pub words: Words,
+    /// What the interval decides on its own.
+    pub verdict: Verdict,
+    /// Two-sided bootstrap p-value of P = 1/2.
+    pub p_value: f64,
+    /// Holm's adjusted p-value over the table's family (NaN for too few runs).
+    pub holm_p_value: f64,
+    /// The verdict kept family-wise.
+    pub family_verdict: Verdict,
+    /// The large-effect reading (none with too few runs).
+    pub large: Option<LargeEffect>,
+    /// The smallest P the runs at hand detect.
+    pub detectable: f64,
+    /// Runs a side the observed P would need, for an unresolved comparison.
+    pub needed: Option<usize>,
 }
 
-/// The Markdown/LaTeX headers of [`Decisions`].
-pub fn decision_headers() -> Vec<String> {
-    [
-        "verdict",
-        "family-wise (Holm)",
-        "large effect (P > 0.75, or < 0.25 against)",
-        "smallest P detectable (80 % power)",
-        "runs a side its P would need (planning)",
-    ]
-    .map(String::from)
-    .to_vec()
-}
-
-/// The CSV headers of [`Decisions`].
-pub fn decision_csv_headers() -> Vec<String> {
-    [
-        "verdict",
-        "p_value",
-        "holm_p_value",
-        "family_verdict",
-        "large_effect",
-        "detectable_p",
-        "runs_needed_per_side",
-    ]
-    .map(String::from)
-    .to_vec()
-}
-
-impl Decisions {
-    /// The decision columns of a family of comparisons (one table), worded by `words`. Holm's
-    /// step-down runs over the comparisons that have enough runs for a verdict.
-    pub fn of(family: &[&Improvement], words: Words, cfg: &ReportConfig) -> Self {
-        let alpha = 1.0 - cfg.confidence;
-        let decidable: Vec<f64> = family
-            .iter()
-            .map(|i| {
-                if i.verdict() == Verdict::TooFewRuns {
-                    f64::NAN
-                } else {
-                    i.p_value
-                }
-            })
-            .collect();
-        let adjusted = holm(&decidable);
-        let mut out = Decisions {
-            pretty: Vec::new(),
-            raw: Vec::new(),
-        };
-        for (i, &adj) in family.iter().zip(&adjusted) {
+/// The decisions of a family of comparisons (one table), in the order given, worded by
+/// `words`. Holm's step-down runs over the comparisons that have enough runs for a verdict.
+pub fn decisions(family: &[&Improvement], words: Words, cfg: &ReportConfig) -> Vec<Decision> {
+    let alpha = 1.0 - cfg.confidence;
+    let decidable: Vec<f64> = family
+        .iter()
+        .map(|i| {
+            if i.verdict() == Verdict::TooFewRuns {
+                f64::NAN
+            } else {
+                i.p_value
+            }
+        })
+        .collect();
+    let adjusted = holm(&decidable);
+    family
+        .iter()
+        .zip(adjusted)
+        .map(|(i, adj)| {
             let verdict = i.verdict();
             let family_verdict = match verdict {
                 Verdict::Better | Verdict::Worse if adj > alpha => Verdict::NotResolved,
                 v => v,
             };
-            // One or two runs a side give degenerate intervals ([1, 1] for one against one):
-            // they show no effect, large or small.
-            let large = (verdict != Verdict::TooFewRuns).then(|| LargeEffect::of(i.lo, i.hi));
-            let detectable = detectable_p(&i.strata, cfg.confidence);
-            let needed = (verdict == Verdict::NotResolved)
-                .then(|| runs_needed(i.p, i.strata.len(), cfg.confidence))
-                .flatten();
-            let detectable_text = if detectable < 1.0 {
-                pretty(Some(detectable), 2)
-            } else {
-                "none below 1".into()
-            };
-            let needed_text = match (verdict, needed) {
-                (Verdict::NotResolved, Some(n)) => format!("~{n}"),
-                (Verdict::NotResolved, None) => "none (P = 0.5)".into(),
-                _ => "-".into(),
-            };
-            out.pretty.push(vec![
-                words.of(verdict).to_string(),
-                words.of(family_verdict).to_string(),
-                large.map_or("-", LargeEffect::text).to_string(),
-                detectable_text,
-                needed_text,
-            ]);
-            out.raw.push(vec![
-                words.of(verdict).to_string(),
-                raw(Some(i.p_value)),
-                raw(Some(adj)),
-                words.of(family_verdict).to_string(),
-                large.map_or("", LargeEffect::code).to_string(),
-                raw(Some(detectable)),
-                needed.map_or(String::new(), |n| n.to_string()),
-            ]);
-        }
-        out
-    }
+            Decision {
+                words,
+                verdict,
+                p_value: i.p_value,
+                holm_p_value: adj,
+                family_verdict,
+                // One or two runs a side give degenerate intervals ([1, 1] for one against
+                // one): they show no effect, large or small.
+                large: (verdict != Verdict::TooFewRuns).then(|| LargeEffect::of(i.lo, i.hi)),
+                detectable: detectable_p(&i.strata, cfg.confidence),
+                needed: (verdict == Verdict::NotResolved)
+                    .then(|| runs_needed(i.p, i.strata.len(), cfg.confidence))
+                    .flatten(),
+            }
+        })
+        .collect()
 }
 
-/// The paragraph that explains [`Decisions`] in a table's intro, for a family of `family`
+/// `columns` followed by the decision columns of each row's [`Decision`] (`decision`).
+pub fn decision_columns<'a, R>(
+    columns: Columns<'a, R>,
+    decision: impl Fn(&R) -> &Decision + Copy + 'a,
+) -> Columns<'a, R> {
+    let word = |d: &Decision, v: Verdict| d.words.of(v).to_string();
+    columns
+        .column(
+            "verdict",
+            &["verdict", "p_value", "holm_p_value"],
+            move |r| {
+                let d = decision(r);
+                (
+                    word(d, d.verdict),
+                    vec![
+                        word(d, d.verdict),
+                        raw(Some(d.p_value)),
+                        raw(Some(d.holm_p_value)),
+                    ],
+                )
+            },
+        )
+        .column("family-wise (Holm)", &["family_verdict"], move |r| {
+            let d = decision(r);
+            (word(d, d.family_verdict), vec![word(d, d.family_verdict)])
+        })
+        .column(
+            "large effect (P > 0.75, or < 0.25 against)",
+            &["large_effect"],
+            move |r| {
+                let large = decision(r).large;
+                (
+                    large.map_or("-", LargeEffect::text).to_string(),
+                    vec![large.map_or("", LargeEffect::code).to_string()],
+                )
+            },
+        )
+        .column(
+            "smallest P detectable (80 % power)",
+            &["detectable_p"],
+            move |r| {
+                let detectable = decision(r).detectable;
+                let text = if detectable < 1.0 {
+                    pretty(Some(detectable), 2)
+                } else {
+                    "none below 1".into()
+                };
+                (text, vec![raw(Some(detectable))])
+            },
+        )
+        .column(
+            "runs a side its P would need (planning)",
+            &["runs_needed_per_side"],
+            move |r| {
+                let d = decision(r);
+                let text = match (d.verdict, d.needed) {
+                    (Verdict::NotResolved, Some(n)) => format!("~{n}"),
+                    (Verdict::NotResolved, None) => "none (P = 0.5)".into(),
+                    _ => "-".into(),
+                };
+                (
+                    text,
+                    vec![d.needed.map_or(String::new(), |n| n.to_string())],
+                )
+            },
+        )
+}
+
+/// The paragraph that explains the [`decision_columns`] in a table's intro, for a family of `family`
 /// comparisons.
 pub fn decisions_note(cfg: &ReportConfig, family: usize) -> String {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
@@ -284,6 +316,25 @@ mod tests {
             bootstrap_reps: 2000,
             ..ReportConfig::default()
         }
+    }
+
+    /// The decision columns alone, as a table of the decisions.
+    fn rendered(d: &[Decision]) -> crate::report::table::Table {
+        let t = decision_columns(Columns::new(), |d: &Decision| d).table(d);
+        assert_eq!(t.headers.len(), 5);
+        assert_eq!(
+            t.csv_headers,
+            [
+                "verdict",
+                "p_value",
+                "holm_p_value",
+                "family_verdict",
+                "large_effect",
+                "detectable_p",
+                "runs_needed_per_side"
+            ]
+        );
+        t
     }
 
     fn interval(lo: f64, hi: f64, runs: usize) -> Improvement {
@@ -328,20 +379,25 @@ mod tests {
             better: "better",
             worse: "worse",
         };
-        let d = Decisions::of(&family, words, &c);
-        assert_eq!(d.pretty[0][0], "better");
-        assert_eq!(d.pretty[0][1], "better");
-        assert_eq!(d.pretty[1][0], "better");
-        assert_eq!(d.pretty[1][1], "not resolved");
-        assert_eq!(d.pretty[2][0], "not resolved");
-        // The unresolved one at P = 0.5 needs no finite number of runs; the decided ones none.
-        assert_eq!(d.pretty[2][4], "none (P = 0.5)");
-        assert_eq!(d.pretty[0][4], "-");
-        assert_eq!(d.pretty[0][2], "shown (P > 0.75)");
-        assert_eq!(d.pretty[0][3], "0.86");
+        let d = decisions(&family, words, &c);
+        assert_eq!(d[0].verdict, Verdict::Better);
+        assert_eq!(d[0].family_verdict, Verdict::Better);
+        assert_eq!(d[1].verdict, Verdict::Better);
+        assert_eq!(d[1].family_verdict, Verdict::NotResolved);
+        assert_eq!(d[2].verdict, Verdict::NotResolved);
+        // As the table shows them: the unresolved one at P = 0.5 needs no finite number of
+        // runs; the decided ones none.
+        let t = rendered(&d);
+        assert_eq!(t.pretty[0][..2], ["better", "better"]);
+        assert_eq!(t.pretty[1][..2], ["better", "not resolved"]);
+        assert_eq!(t.pretty[2][0], "not resolved");
+        assert_eq!(t.pretty[2][4], "none (P = 0.5)");
+        assert_eq!(t.pretty[0][4], "-");
+        assert_eq!(t.pretty[0][2], "shown (P > 0.75)");
+        assert_eq!(t.pretty[0][3], "0.86");
         // Alone, the near one keeps its verdict family-wise too.
-        let d = Decisions::of(&[&near], words, &c);
-        assert_eq!(d.pretty[0][1], "better");
+        let d = decisions(&[&near], words, &c);
+        assert_eq!(d[0].family_verdict, Verdict::Better);
     }
 
     #[test]
@@ -357,11 +413,18 @@ mod tests {
             better: "b",
             worse: "w",
         };
-        let d = Decisions::of(&[&clear, &few], words, &c);
-        assert_eq!(d.raw[1][3], "too few runs");
-        assert_eq!(d.pretty[1][2], "-");
-        assert_eq!(d.raw[1][2], "");
+        let d = decisions(&[&clear, &few], words, &c);
+        let t = rendered(&d);
+        let csv = |row: usize, name: &str| {
+            let i = t.csv_headers.iter().position(|h| h == name).unwrap();
+            t.raw[row][i].clone()
+        };
+        assert_eq!(csv(1, "family_verdict"), "too few runs");
+        assert_eq!(t.pretty[1][2], "-");
+        assert_eq!(csv(1, "holm_p_value"), "");
+        assert_eq!(csv(1, "large_effect"), "");
         // Holm over one comparison: the p-value itself.
-        assert_eq!(d.raw[0][2], raw(Some(clear.p_value)));
+        assert_eq!(csv(0, "holm_p_value"), raw(Some(clear.p_value)));
+        assert_eq!(csv(0, "p_value"), raw(Some(clear.p_value)));
     }
 }

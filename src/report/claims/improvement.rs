@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use super::{cell_table, same_cell, CellRuns};
+use super::{cell_columns, same_cell, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::comparison::{
-    decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
+    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
@@ -21,6 +21,15 @@ const COMPARISONS: [(Algorithm, Algorithm); 5] = [
     (Algorithm::Lap, Algorithm::Ddpg),
     (Algorithm::Lap, Algorithm::PerDdpg),
 ];
+
+/// A row of the improvement table: a run of `first` against a run of `other` (same setting
+/// and p).
+struct Row<'a> {
+    first: &'a CellRuns<'a>,
+    other: &'a CellRuns<'a>,
+    better: Improvement,
+    decision: Decision,
+}
 
 /// `improvement.{md,csv,tex}`: per setting and p, the probability that a run of one algorithm
 /// has a higher late-stage score than a run of another ([`COMPARISONS`]), and what it decides.
@@ -48,20 +57,6 @@ pub(super) fn improvement(
         .iter()
         .all(|(c, ..)| c.key.algorithm() == Algorithm::Aerdpg);
     let first = if only_aerdpg { "AERDPG" } else { "the first" };
-    let (settings, mut t) = cell_table(cells, false);
-    if !only_aerdpg {
-        t.headers.push("first".to_string());
-        t.csv_headers.push("first".to_string());
-    }
-    t.headers.extend([
-        format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
-        format!("P({first} > the other) [{pct} CI]"),
-    ]);
-    t.headers.extend(decision_headers());
-    t.csv_headers
-        .extend(["other", "p_better", "p_better_ci_low", "p_better_ci_high"].map(String::from));
-    t.csv_headers.extend(decision_csv_headers());
-    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
     let words = Words {
         better: if only_aerdpg {
             "AERDPG better"
@@ -70,25 +65,40 @@ pub(super) fn improvement(
         },
         worse: "the other better",
     };
-    let decisions = Decisions::of(&family, words, cfg);
-    for ((c, o, i), (dp, dr)) in rows
-        .iter()
-        .zip(decisions.pretty.into_iter().zip(decisions.raw))
-    {
-        let mut row = settings.pretty(&c.key, c.p);
-        let mut r = settings.raw(&c.key, c.p);
-        if !only_aerdpg {
-            row.push(c.key.algorithm_label());
-            r.push(c.key.algorithm().name().to_string());
-        }
-        row.extend([o.key.algorithm_label(), i.cell.clone()]);
-        row.extend(dp);
-        t.pretty.push(row);
-        r.push(o.key.algorithm().name().to_string());
-        r.extend(i.raw());
-        r.extend(dr);
-        t.raw.push(r);
+    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
+    let decided = decisions(&family, words, cfg);
+    let rows: Vec<Row> = rows
+        .into_iter()
+        .zip(decided)
+        .map(|((a, other, better), decision)| Row {
+            first: a,
+            other,
+            better,
+            decision,
+        })
+        .collect();
+    let mut columns = cell_columns(cells, false).leading(|r: &Row| (&r.first.key, r.first.p));
+    if !only_aerdpg {
+        columns = columns.column("first", &["first"], |r: &Row| {
+            let a = &r.first.key;
+            (a.algorithm_label(), vec![a.algorithm().name().to_string()])
+        });
     }
+    let columns = columns
+        .column(
+            format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
+            &["other"],
+            |r: &Row| {
+                let o = &r.other.key;
+                (o.algorithm_label(), vec![o.algorithm().name().to_string()])
+            },
+        )
+        .column(
+            format!("P({first} > the other) [{pct} CI]"),
+            &["p_better", "p_better_ci_low", "p_better_ci_high"],
+            |r: &Row| (r.better.cell.clone(), r.better.raw().to_vec()),
+        );
+    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
     let (x, run_of) = if only_aerdpg {
         ("P(AERDPG > X)", "a run of AERDPG")
     } else {

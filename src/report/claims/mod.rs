@@ -296,21 +296,11 @@ fn same_cell<'a>(
     })
 }
 
-/// An empty table whose first columns name the cells' settings and p (and the algorithm, when
+/// The leading columns that name the cells' settings and p (and the algorithm, when
 /// `algorithm`).
-fn cell_table(cells: &[CellRuns], algorithm: bool) -> (CellColumns, Table) {
+fn cell_columns(cells: &[CellRuns], algorithm: bool) -> CellColumns {
     let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    table_with(CellColumns::of(&keys, algorithm))
-}
-
-/// An empty table whose first columns are `columns`.
-fn table_with(columns: CellColumns) -> (CellColumns, Table) {
-    let t = Table {
-        headers: columns.headers(),
-        csv_headers: columns.csv_headers(),
-        ..Table::default()
-    };
-    (columns, t)
+    CellColumns::of(&keys, algorithm)
 }
 
 /// Removes the `.md`, `.csv` and `.tex` of each table `stem` from `out`, where they exist.

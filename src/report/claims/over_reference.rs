@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use super::{cell_table, table_with, CellRuns};
-use crate::report::cells::{CellColumns, CellKey};
+use super::{cell_columns, CellRuns};
+use crate::report::cells::CellKey;
 use crate::report::comparison::{
-    decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
+    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
@@ -30,6 +30,22 @@ fn reference_cell<'a>(
     })
 }
 
+/// A row of `over_reference`: a cell against the reference's cell of the same algorithm and p.
+struct Row<'a> {
+    cell: &'a CellRuns<'a>,
+    better: Improvement,
+    decision: Decision,
+}
+
+/// A row of `over_reference_across_p`: a setting and algorithm against the reference, averaged
+/// over the values `ps` of p at which both ran (`cell` is its first cell).
+struct AcrossRow<'a> {
+    cell: &'a CellRuns<'a>,
+    ps: Vec<f64>,
+    better: Improvement,
+    decision: Decision,
+}
+
 /// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
 /// setting scores higher than a run of the reference setting (`report.reference`).
 pub(super) fn over_reference(
@@ -39,13 +55,6 @@ pub(super) fn over_reference(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let (columns, mut t) = cell_table(cells, true);
-    t.headers
-        .push(format!("P(setting > {}) [{pct} CI]", cfg.reference));
-    t.headers.extend(decision_headers());
-    t.csv_headers
-        .extend(["poi_over_reference", "ci_low", "ci_high"].map(String::from));
-    t.csv_headers.extend(decision_csv_headers());
     let mut rows = Vec::new();
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
         let Some(base) = reference_cell(cells, c, cfg) else {
@@ -54,20 +63,24 @@ pub(super) fn over_reference(
         rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg, rng)));
     }
     let family: Vec<&Improvement> = rows.iter().map(|(_, i)| i).collect();
-    let decisions = Decisions::of(&family, SETTING_WORDS, cfg);
-    for ((c, i), (dp, dr)) in rows
-        .iter()
-        .zip(decisions.pretty.into_iter().zip(decisions.raw))
-    {
-        let mut row = columns.pretty(&c.key, c.p);
-        row.push(i.cell.clone());
-        row.extend(dp);
-        t.pretty.push(row);
-        let mut r = columns.raw(&c.key, c.p);
-        r.extend(i.raw());
-        r.extend(dr);
-        t.raw.push(r);
-    }
+    let decided = decisions(&family, SETTING_WORDS, cfg);
+    let rows: Vec<Row> = rows
+        .into_iter()
+        .zip(decided)
+        .map(|((cell, better), decision)| Row {
+            cell,
+            better,
+            decision,
+        })
+        .collect();
+    let columns = cell_columns(cells, true)
+        .leading(|r: &Row| (&r.cell.key, r.cell.p))
+        .column(
+            format!("P(setting > {}) [{pct} CI]", cfg.reference),
+            &["poi_over_reference", "ci_low", "ci_high"],
+            |r: &Row| (r.better.cell.clone(), r.better.raw().to_vec()),
+        );
+    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
     // A reference that names nothing was refused before (`with_reference_checked`); here only
     // the other settings may have no finished run yet.
     if t.pretty.is_empty() {
@@ -105,25 +118,6 @@ pub(super) fn over_reference_across_p(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let (columns, mut t) = table_with(CellColumns::of(&keys, true).without_p());
-    t.headers.extend([
-        "p".to_string(),
-        format!("average P(setting > {}) [{pct} CI]", cfg.reference),
-    ]);
-    t.headers.extend(decision_headers());
-    t.csv_headers.extend(
-        [
-            "p_values",
-            "runs_setting",
-            "runs_reference",
-            "average_poi_over_reference",
-            "ci_low",
-            "ci_high",
-        ]
-        .map(String::from),
-    );
-    t.csv_headers.extend(decision_csv_headers());
     let mut done: Vec<&CellKey> = Vec::new();
     let mut rows = Vec::new();
     for c in cells.iter().filter(|c| !c.key.setting.is(&cfg.reference)) {
@@ -155,28 +149,43 @@ pub(super) fn over_reference_across_p(
         return Ok(String::new());
     }
     let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
-    let decisions = Decisions::of(&family, SETTING_WORDS, cfg);
-    for ((c, ps, i), (dp, dr)) in rows
-        .iter()
-        .zip(decisions.pretty.into_iter().zip(decisions.raw))
-    {
-        let p_text = |sep: &str| {
-            ps.iter()
-                .map(|p| p.to_string())
-                .collect::<Vec<_>>()
-                .join(sep)
-        };
-        let mut row = columns.setting_pretty(&c.key);
-        row.extend([p_text(", "), i.cell.clone()]);
-        row.extend(dp);
-        t.pretty.push(row);
-        let (n, m) = i.runs();
-        let mut r = columns.setting_raw(&c.key);
-        r.extend([p_text(";"), n.to_string(), m.to_string()]);
-        r.extend(i.raw());
-        r.extend(dr);
-        t.raw.push(r);
-    }
+    let decided = decisions(&family, SETTING_WORDS, cfg);
+    let rows: Vec<AcrossRow> = rows
+        .into_iter()
+        .zip(decided)
+        .map(|((cell, ps, better), decision)| AcrossRow {
+            cell,
+            ps,
+            better,
+            decision,
+        })
+        .collect();
+    let columns = cell_columns(cells, true)
+        .without_p()
+        .leading(|r: &AcrossRow| (&r.cell.key, r.cell.p))
+        .column(
+            "p",
+            &["p_values", "runs_setting", "runs_reference"],
+            |r: &AcrossRow| {
+                let p_text = |sep: &str| {
+                    r.ps.iter()
+                        .map(|p| p.to_string())
+                        .collect::<Vec<_>>()
+                        .join(sep)
+                };
+                let (n, m) = r.better.runs();
+                (
+                    p_text(", "),
+                    vec![p_text(";"), n.to_string(), m.to_string()],
+                )
+            },
+        )
+        .column(
+            format!("average P(setting > {}) [{pct} CI]", cfg.reference),
+            &["average_poi_over_reference", "ci_low", "ci_high"],
+            |r: &AcrossRow| (r.better.cell.clone(), r.better.raw().to_vec()),
+        );
+    let t = decision_columns(columns, |r: &AcrossRow| &r.decision).table(&rows);
     let intro = format!(
         "\n# Probability of improvement over {}, across p\n\nThe probability of improvement of the table above \
          (late-stage score, same algorithm and p, ties one half) averaged over the values of p at which both the setting \

@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use super::{cell_table, failed, same_cell, CellRuns};
+use super::{cell_columns, failed, same_cell, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::comparison::{
-    decision_csv_headers, decision_headers, decisions_note, Decisions, Improvement, Words,
+    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
 };
 use crate::report::metrics::RunMetrics;
 use crate::report::stats::Resamples;
@@ -70,6 +70,17 @@ impl Claim {
     }
 }
 
+/// A row of the verdicts table: a claim for AERDPG against another algorithm, the paper's
+/// own two numbers for it (AERDPG's, the other's, whether AERDPG is ahead), and ours.
+struct Row<'a> {
+    aerdpg: &'a CellRuns<'a>,
+    other: &'a CellRuns<'a>,
+    claim: Claim,
+    paper: Option<(f64, f64, bool)>,
+    better: Improvement,
+    decision: Decision,
+}
+
 /// `verdicts.{md,csv,tex}`: each of the paper's Table 2 claims for AERDPG (per setting, p and
 /// other algorithm), the paper's own two numbers, the probability that an AERDPG run is better
 /// by the claim's measure than a run of the other with its interval, and the verdict it gives.
@@ -80,30 +91,6 @@ pub(super) fn verdicts(
     rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let (settings, mut t) = cell_table(cells, false);
-    t.headers.extend([
-        "AERDPG ...".to_string(),
-        "than".into(),
-        "paper: AERDPG vs the other".into(),
-        format!("P(an AERDPG run is better) [{pct} CI]"),
-    ]);
-    t.headers.extend(decision_headers());
-    t.csv_headers.extend(
-        [
-            "claim",
-            "other",
-            "paper_aerdpg",
-            "paper_other",
-            "paper_aerdpg_ahead",
-            "p_better",
-            "p_better_ci_low",
-            "p_better_ci_high",
-            "runs_aerdpg",
-            "runs_other",
-        ]
-        .map(String::from),
-    );
-    t.csv_headers.extend(decision_csv_headers());
     let mut rows = Vec::new();
     for a in cells
         .iter()
@@ -133,51 +120,76 @@ pub(super) fn verdicts(
         better: "holds",
         worse: "does not hold (the other is better)",
     };
-    let decisions = Decisions::of(&family, words, cfg);
-    for ((a, o, claim, better), (dp, dr)) in rows
-        .iter()
-        .zip(decisions.pretty.into_iter().zip(decisions.raw))
-    {
-        let other = o.key.algorithm();
-        let paper = crate::report::paper::table2(Algorithm::Aerdpg, a.p)
-            .zip(crate::report::paper::table2(other, a.p))
-            .map(|(pa, po)| claim.paper(pa, po));
-        let digits = if *claim == Claim::Sooner { 0 } else { 2 };
-        let paper_text = paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
-            let ahead = if ahead {
-                "AERDPG ahead"
-            } else {
-                "the other ahead"
-            };
-            let (pa, po) = (pretty(Some(pa), digits), pretty(Some(po), digits));
-            format!("{pa} vs {po} ({ahead})")
-        });
-        let mut row = settings.pretty(&a.key, a.p);
-        row.extend([
-            claim.text(cfg.threshold),
-            o.key.algorithm_label(),
-            paper_text,
-            better.cell.clone(),
-        ]);
-        row.extend(dp);
-        t.pretty.push(row);
-        let mut r = settings.raw(&a.key, a.p);
-        let (pa, po, ahead) = paper.map_or((None, None, String::new()), |(pa, po, ahead)| {
-            (Some(pa), Some(po), ahead.to_string())
-        });
-        r.extend([
-            format!("{claim:?}"),
-            other.name().to_string(),
-            raw(pa),
-            raw(po),
-            ahead,
-        ]);
-        r.extend(better.raw());
-        let (n, m) = better.runs();
-        r.extend([n.to_string(), m.to_string()]);
-        r.extend(dr);
-        t.raw.push(r);
-    }
+    let decided = decisions(&family, words, cfg);
+    let rows: Vec<Row> = rows
+        .into_iter()
+        .zip(decided)
+        .map(|((aerdpg, other, claim, better), decision)| {
+            let paper = crate::report::paper::table2(Algorithm::Aerdpg, aerdpg.p)
+                .zip(crate::report::paper::table2(
+                    other.key.algorithm(),
+                    aerdpg.p,
+                ))
+                .map(|(pa, po)| claim.paper(pa, po));
+            Row {
+                aerdpg,
+                other,
+                claim,
+                paper,
+                better,
+                decision,
+            }
+        })
+        .collect();
+    let threshold = cfg.threshold;
+    let columns = cell_columns(cells, false)
+        .leading(|r: &Row| (&r.aerdpg.key, r.aerdpg.p))
+        .column("AERDPG ...", &["claim"], move |r: &Row| {
+            (r.claim.text(threshold), vec![format!("{:?}", r.claim)])
+        })
+        .column("than", &["other"], |r: &Row| {
+            let o = &r.other.key;
+            (o.algorithm_label(), vec![o.algorithm().name().to_string()])
+        })
+        .column(
+            "paper: AERDPG vs the other",
+            &["paper_aerdpg", "paper_other", "paper_aerdpg_ahead"],
+            |r: &Row| {
+                let digits = if r.claim == Claim::Sooner { 0 } else { 2 };
+                let text = r.paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
+                    let ahead = if ahead {
+                        "AERDPG ahead"
+                    } else {
+                        "the other ahead"
+                    };
+                    let (pa, po) = (pretty(Some(pa), digits), pretty(Some(po), digits));
+                    format!("{pa} vs {po} ({ahead})")
+                });
+                let (pa, po, ahead) = r
+                    .paper
+                    .map_or((None, None, String::new()), |(pa, po, ahead)| {
+                        (Some(pa), Some(po), ahead.to_string())
+                    });
+                (text, vec![raw(pa), raw(po), ahead])
+            },
+        )
+        .column(
+            format!("P(an AERDPG run is better) [{pct} CI]"),
+            &[
+                "p_better",
+                "p_better_ci_low",
+                "p_better_ci_high",
+                "runs_aerdpg",
+                "runs_other",
+            ],
+            |r: &Row| {
+                let (n, m) = r.better.runs();
+                let mut cells = r.better.raw().to_vec();
+                cells.extend([n.to_string(), m.to_string()]);
+                (r.better.cell.clone(), cells)
+            },
+        );
+    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
     let intro = format!(
         "\n# The paper's Table 2 claims, decided\n\nEach claim of the paper's Table 2 for AERDPG against DDPG and \
          PER-DDPG, with the paper's own two numbers, and from our runs the probability that an AERDPG run is better by the \
