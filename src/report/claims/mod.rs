@@ -17,7 +17,7 @@ use super::pairing::SeedScores;
 use super::runs::RunInfo;
 use super::stats::{bootstrap, bootstrap_ci, iqm, mean, percentile_interval, Resamples};
 use super::survival::{km_median, Time};
-use super::table::{pretty, raw, Table};
+use super::table::{pretty, raw};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
@@ -26,6 +26,24 @@ use figures::figures;
 use improvement::improvement;
 use over_reference::over_reference;
 use verdicts::verdicts;
+
+/// A row of `statistics`: a cell's late-stage score (mean and IQM) and Kaplan-Meier median of
+/// the episodes to the threshold, each as (estimate, interval low, interval high); the runs
+/// that reached the threshold and the late collapses.
+struct StatisticsRow<'a> {
+    cell: &'a CellRuns<'a>,
+    mean: (f64, f64, f64),
+    iqm: (f64, f64, f64),
+    median: (Option<f64>, Option<f64>, Option<f64>),
+    reached: usize,
+    collapses: usize,
+}
+
+impl StatisticsRow<'_> {
+    fn runs(&self) -> usize {
+        self.cell.runs.len()
+    }
+}
 
 /// One cell's finished runs with their metrics.
 struct CellRuns<'a> {
@@ -138,101 +156,98 @@ pub fn write(
     let s = cfg.metrics();
     let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let columns = CellColumns::of(&keys, true);
 
     // Per cell.
-    let mut t = Table {
-        headers: columns.headers(),
-        csv_headers: columns.csv_headers(),
-        ..Table::default()
+    let reps = cfg.resamples(Resamples::Table);
+    let rows: Vec<StatisticsRow> = cells
+        .iter()
+        .map(|c| {
+            let scores = c.finished_scores();
+            let mean_ci = bootstrap_ci(&scores, mean, reps, cfg.confidence, &mut rng);
+            let iqm_ci = bootstrap_ci(&scores, iqm, reps, cfg.confidence, &mut rng);
+            let times = c.times();
+            let median = km_median(&times).map(|e| e as f64);
+            let median_ci = km_median_ci(&times, cfg, &mut rng);
+            StatisticsRow {
+                cell: c,
+                mean: (mean(&scores), mean_ci.0, mean_ci.1),
+                iqm: (iqm(&scores), iqm_ci.0, iqm_ci.1),
+                median: (median, median_ci.0, median_ci.1),
+                reached: c
+                    .runs
+                    .iter()
+                    .filter(|(_, m)| m.episodes_to_threshold.is_some())
+                    .count(),
+                collapses: c.collapses(s),
+            }
+        })
+        .collect();
+    let interval = |(v, lo, hi): (f64, f64, f64)| {
+        (
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(v), 2),
+                pretty(Some(lo), 2),
+                pretty(Some(hi), 2)
+            ),
+            vec![raw(Some(v)), raw(Some(lo)), raw(Some(hi))],
+        )
     };
-    t.headers.extend([
-        "runs".to_string(),
-        format!("late-stage score, mean [{pct} CI]"),
-        format!("IQM [{pct} CI]"),
-        format!(
-            "episodes to {} (Kaplan-Meier median [{pct} CI])",
-            cfg.threshold
-        ),
-        "reached".into(),
-        "late collapses".into(),
-    ]);
-    t.csv_headers.extend(
-        [
-            "runs",
-            "score_mean",
-            "score_mean_ci_low",
-            "score_mean_ci_high",
-            "score_iqm",
-            "score_iqm_ci_low",
-            "score_iqm_ci_high",
-            "km_median_episodes",
-            "km_median_ci_low",
-            "km_median_ci_high",
-            "reached",
-            "late_collapses",
-        ]
-        .map(String::from),
-    );
-    for c in &cells {
-        let scores = c.finished_scores();
-        let reps = cfg.resamples(Resamples::Table);
-        let (mlo, mhi) = bootstrap_ci(&scores, mean, reps, cfg.confidence, &mut rng);
-        let (ilo, ihi) = bootstrap_ci(&scores, iqm, reps, cfg.confidence, &mut rng);
-        let times = c.times();
-        let median = km_median(&times);
-        let (klo, khi) = km_median_ci(&times, cfg, &mut rng);
-        let reached = c
-            .runs
-            .iter()
-            .filter(|(_, m)| m.episodes_to_threshold.is_some())
-            .count();
-        let collapses = c.collapses(s);
-        let n = c.runs.len();
-        let mut row = columns.pretty(&c.key, c.p);
-        row.extend([
-            n.to_string(),
+    let t = cell_columns(&cells, true)
+        .leading(|r: &StatisticsRow| (&r.cell.key, r.cell.p))
+        .column("runs", &["runs"], |r: &StatisticsRow| {
+            (r.runs().to_string(), vec![r.runs().to_string()])
+        })
+        .column(
+            format!("late-stage score, mean [{pct} CI]"),
+            &["score_mean", "score_mean_ci_low", "score_mean_ci_high"],
+            move |r: &StatisticsRow| interval(r.mean),
+        )
+        .column(
+            format!("IQM [{pct} CI]"),
+            &["score_iqm", "score_iqm_ci_low", "score_iqm_ci_high"],
+            move |r: &StatisticsRow| interval(r.iqm),
+        )
+        .column(
             format!(
-                "{} [{}, {}]",
-                pretty(Some(mean(&scores)), 2),
-                pretty(Some(mlo), 2),
-                pretty(Some(mhi), 2)
+                "episodes to {} (Kaplan-Meier median [{pct} CI])",
+                cfg.threshold
             ),
-            format!(
-                "{} [{}, {}]",
-                pretty(Some(iqm(&scores)), 2),
-                pretty(Some(ilo), 2),
-                pretty(Some(ihi), 2)
-            ),
-            format!(
-                "{} [{}, {}]",
-                episodes_text(median.map(|e| e as f64)),
-                episodes_text(klo),
-                episodes_text(khi)
-            ),
-            format!("{reached}/{n}"),
-            format!("{collapses}/{n}"),
-        ]);
-        t.pretty.push(row);
-        let opt = |e: Option<usize>| e.map_or(String::new(), |e| e.to_string());
-        let mut r = columns.raw(&c.key, c.p);
-        r.extend([
-            n.to_string(),
-            raw(Some(mean(&scores))),
-            raw(Some(mlo)),
-            raw(Some(mhi)),
-            raw(Some(iqm(&scores))),
-            raw(Some(ilo)),
-            raw(Some(ihi)),
-            opt(median),
-            raw(klo),
-            raw(khi),
-            reached.to_string(),
-            collapses.to_string(),
-        ]);
-        t.raw.push(r);
-    }
+            &[
+                "km_median_episodes",
+                "km_median_ci_low",
+                "km_median_ci_high",
+            ],
+            |r: &StatisticsRow| {
+                let (m, lo, hi) = r.median;
+                (
+                    format!(
+                        "{} [{}, {}]",
+                        episodes_text(m),
+                        episodes_text(lo),
+                        episodes_text(hi)
+                    ),
+                    vec![raw(m), raw(lo), raw(hi)],
+                )
+            },
+        )
+        .column("reached", &["reached"], |r: &StatisticsRow| {
+            (
+                format!("{}/{}", r.reached, r.runs()),
+                vec![r.reached.to_string()],
+            )
+        })
+        .column(
+            "late collapses",
+            &["late_collapses"],
+            |r: &StatisticsRow| {
+                (
+                    format!("{}/{}", r.collapses, r.runs()),
+                    vec![r.collapses.to_string()],
+                )
+            },
+        )
+        .table(&rows);
     let lengths: Vec<usize> = cells
         .iter()
         .flat_map(|c| c.times().into_iter().map(|t| t.length))
