@@ -15,9 +15,9 @@ use super::cells::{cells, CellColumns, CellKey};
 use super::metrics::RunMetrics;
 use super::pairing::SeedScores;
 use super::runs::RunInfo;
-use super::stats::{bootstrap_ci, iqm, mean};
+use super::stats::{bootstrap, bootstrap_ci, iqm, mean, percentile_interval, Resamples};
 use super::survival::{km_median, Time};
-use super::table::{pretty, raw, Table};
+use super::table::{pretty, raw};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
@@ -26,6 +26,24 @@ use figures::figures;
 use improvement::improvement;
 use over_reference::over_reference;
 use verdicts::verdicts;
+
+/// A row of `statistics`: a cell's late-stage score (mean and IQM) and Kaplan-Meier median of
+/// the episodes to the threshold, each as (estimate, interval low, interval high); the runs
+/// that reached the threshold and the late collapses.
+struct StatisticsRow<'a> {
+    cell: &'a CellRuns<'a>,
+    mean: (f64, f64, f64),
+    iqm: (f64, f64, f64),
+    median: (Option<f64>, Option<f64>, Option<f64>),
+    reached: usize,
+    collapses: usize,
+}
+
+impl StatisticsRow<'_> {
+    fn runs(&self) -> usize {
+        self.cell.runs.len()
+    }
+}
 
 /// One cell's finished runs with their metrics.
 struct CellRuns<'a> {
@@ -99,37 +117,27 @@ fn finished<'a>(runs: &'a [RunInfo], metrics: &[(String, RunMetrics)]) -> Vec<Ce
         .collect()
 }
 
-/// The KM median's bootstrap interval (resampling the cell's runs); `None` bounds mean "not
-/// reached by half the runs within their length".
+/// The KM median's percentile interval from resamples of the cell's runs (interpolated
+/// between resampled medians, so a bound may fall between two episodes); `None` bounds mean
+/// "not reached by half the runs within their length" (some weight on a resample whose
+/// median was never reached).
 fn km_median_ci(
     times: &[Time],
     cfg: &ReportConfig,
     rng: &mut RunRng,
-) -> (Option<usize>, Option<usize>) {
-    use rand::RngExt;
-    let reps = cfg.bootstrap_reps.min(2000);
-    if times.is_empty() || reps == 0 {
-        return (None, None);
-    }
-    let mut medians: Vec<f64> = (0..reps)
-        .map(|_| {
-            let sample: Vec<Time> = (0..times.len())
-                .map(|_| times[rng.random_range(0..times.len())])
-                .collect();
-            km_median(&sample).map_or(f64::INFINITY, |e| e as f64)
-        })
-        .collect();
-    medians.sort_by(f64::total_cmp);
-    let tail = (1.0 - cfg.confidence) / 2.0;
-    let q = |f: f64| {
-        let v = medians[((f * (reps - 1) as f64).round() as usize).min(reps - 1)];
-        v.is_finite().then_some(v as usize)
-    };
-    (q(tail), q(1.0 - tail))
+) -> (Option<f64>, Option<f64>) {
+    let reps = cfg.resamples(Resamples::KmMedian);
+    let medians = bootstrap(&[times], reps, rng, |s| {
+        km_median(&s[0]).map_or(f64::INFINITY, |e| e as f64)
+    });
+    let (lo, hi) = percentile_interval(&medians, cfg.confidence);
+    let reached = |v: f64| v.is_finite().then_some(v);
+    (reached(lo), reached(hi))
 }
 
-fn episodes_text(e: Option<usize>) -> String {
-    e.map_or("not reached".into(), |e| e.to_string())
+/// An episode (or a bound between two, rounded) for a pretty cell.
+fn episodes_text(e: Option<f64>) -> String {
+    e.map_or("not reached".into(), |e| pretty(Some(e), 0))
 }
 
 /// Writes `statistics`, `improvement`, `verdicts` and, with `report.reference` set,
@@ -148,100 +156,98 @@ pub fn write(
     let s = cfg.metrics();
     let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
-    let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    let columns = CellColumns::of(&keys, true);
 
     // Per cell.
-    let mut t = Table {
-        headers: columns.headers(),
-        csv_headers: columns.csv_headers(),
-        ..Table::default()
+    let reps = cfg.resamples(Resamples::Table);
+    let rows: Vec<StatisticsRow> = cells
+        .iter()
+        .map(|c| {
+            let scores = c.finished_scores();
+            let mean_ci = bootstrap_ci(&scores, mean, reps, cfg.confidence, &mut rng);
+            let iqm_ci = bootstrap_ci(&scores, iqm, reps, cfg.confidence, &mut rng);
+            let times = c.times();
+            let median = km_median(&times).map(|e| e as f64);
+            let median_ci = km_median_ci(&times, cfg, &mut rng);
+            StatisticsRow {
+                cell: c,
+                mean: (mean(&scores), mean_ci.0, mean_ci.1),
+                iqm: (iqm(&scores), iqm_ci.0, iqm_ci.1),
+                median: (median, median_ci.0, median_ci.1),
+                reached: c
+                    .runs
+                    .iter()
+                    .filter(|(_, m)| m.episodes_to_threshold.is_some())
+                    .count(),
+                collapses: c.collapses(s),
+            }
+        })
+        .collect();
+    let interval = |(v, lo, hi): (f64, f64, f64)| {
+        (
+            format!(
+                "{} [{}, {}]",
+                pretty(Some(v), 2),
+                pretty(Some(lo), 2),
+                pretty(Some(hi), 2)
+            ),
+            vec![raw(Some(v)), raw(Some(lo)), raw(Some(hi))],
+        )
     };
-    t.headers.extend([
-        "runs".to_string(),
-        format!("late-stage score, mean [{pct} CI]"),
-        format!("IQM [{pct} CI]"),
-        format!(
-            "episodes to {} (Kaplan-Meier median [{pct} CI])",
-            cfg.threshold
-        ),
-        "reached".into(),
-        "late collapses".into(),
-    ]);
-    t.csv_headers.extend(
-        [
-            "runs",
-            "score_mean",
-            "score_mean_ci_low",
-            "score_mean_ci_high",
-            "score_iqm",
-            "score_iqm_ci_low",
-            "score_iqm_ci_high",
-            "km_median_episodes",
-            "km_median_ci_low",
-            "km_median_ci_high",
-            "reached",
-            "late_collapses",
-        ]
-        .map(String::from),
-    );
-    for c in &cells {
-        let scores = c.finished_scores();
-        let (mlo, mhi) = bootstrap_ci(&scores, mean, cfg.bootstrap_reps, cfg.confidence, &mut rng);
-        let (ilo, ihi) = bootstrap_ci(&scores, iqm, cfg.bootstrap_reps, cfg.confidence, &mut rng);
-        let times = c.times();
-        let median = km_median(&times);
-        let (klo, khi) = km_median_ci(&times, cfg, &mut rng);
-        let reached = c
-            .runs
-            .iter()
-            .filter(|(_, m)| m.episodes_to_threshold.is_some())
-            .count();
-        let collapses = c.collapses(s);
-        let n = c.runs.len();
-        let mut row = columns.pretty(&c.key, c.p);
-        row.extend([
-            n.to_string(),
+    let t = cell_columns(&cells, true)
+        .leading(|r: &StatisticsRow| (&r.cell.key, r.cell.p))
+        .column("runs", &["runs"], |r: &StatisticsRow| {
+            (r.runs().to_string(), vec![r.runs().to_string()])
+        })
+        .column(
+            format!("late-stage score, mean [{pct} CI]"),
+            &["score_mean", "score_mean_ci_low", "score_mean_ci_high"],
+            move |r: &StatisticsRow| interval(r.mean),
+        )
+        .column(
+            format!("IQM [{pct} CI]"),
+            &["score_iqm", "score_iqm_ci_low", "score_iqm_ci_high"],
+            move |r: &StatisticsRow| interval(r.iqm),
+        )
+        .column(
             format!(
-                "{} [{}, {}]",
-                pretty(Some(mean(&scores)), 2),
-                pretty(Some(mlo), 2),
-                pretty(Some(mhi), 2)
+                "episodes to {} (Kaplan-Meier median [{pct} CI])",
+                cfg.threshold
             ),
-            format!(
-                "{} [{}, {}]",
-                pretty(Some(iqm(&scores)), 2),
-                pretty(Some(ilo), 2),
-                pretty(Some(ihi), 2)
-            ),
-            format!(
-                "{} [{}, {}]",
-                episodes_text(median),
-                episodes_text(klo),
-                episodes_text(khi)
-            ),
-            format!("{reached}/{n}"),
-            format!("{collapses}/{n}"),
-        ]);
-        t.pretty.push(row);
-        let opt = |e: Option<usize>| e.map_or(String::new(), |e| e.to_string());
-        let mut r = columns.raw(&c.key, c.p);
-        r.extend([
-            n.to_string(),
-            raw(Some(mean(&scores))),
-            raw(Some(mlo)),
-            raw(Some(mhi)),
-            raw(Some(iqm(&scores))),
-            raw(Some(ilo)),
-            raw(Some(ihi)),
-            opt(median),
-            opt(klo),
-            opt(khi),
-            reached.to_string(),
-            collapses.to_string(),
-        ]);
-        t.raw.push(r);
-    }
+            &[
+                "km_median_episodes",
+                "km_median_ci_low",
+                "km_median_ci_high",
+            ],
+            |r: &StatisticsRow| {
+                let (m, lo, hi) = r.median;
+                (
+                    format!(
+                        "{} [{}, {}]",
+                        episodes_text(m),
+                        episodes_text(lo),
+                        episodes_text(hi)
+                    ),
+                    vec![raw(m), raw(lo), raw(hi)],
+                )
+            },
+        )
+        .column("reached", &["reached"], |r: &StatisticsRow| {
+            (
+                format!("{}/{}", r.reached, r.runs()),
+                vec![r.reached.to_string()],
+            )
+        })
+        .column(
+            "late collapses",
+            &["late_collapses"],
+            |r: &StatisticsRow| {
+                (
+                    format!("{}/{}", r.collapses, r.runs()),
+                    vec![r.collapses.to_string()],
+                )
+            },
+        )
+        .table(&rows);
     let lengths: Vec<usize> = cells
         .iter()
         .flat_map(|c| c.times().into_iter().map(|t| t.length))
@@ -256,10 +262,10 @@ pub fn write(
          Runs: finished and failed; the mean and IQM are over the finished ones, and a failed run scores worst in the probabilities \
          of improvement and the performance profile.\n\n",
         cfg.late_stage_text(&lengths),
-        cfg.bootstrap_reps,
+        cfg.resamples(Resamples::Table),
         cfg.threshold,
         cfg.window,
-        cfg.bootstrap_reps.min(2000),
+        cfg.resamples(Resamples::KmMedian),
         cfg.threshold,
         cfg.collapse_below,
     );
@@ -305,21 +311,11 @@ fn same_cell<'a>(
     })
 }
 
-/// An empty table whose first columns name the cells' settings and p (and the algorithm, when
+/// The leading columns that name the cells' settings and p (and the algorithm, when
 /// `algorithm`).
-fn cell_table(cells: &[CellRuns], algorithm: bool) -> (CellColumns, Table) {
+fn cell_columns(cells: &[CellRuns], algorithm: bool) -> CellColumns {
     let keys: Vec<&CellKey> = cells.iter().map(|c| &c.key).collect();
-    table_with(CellColumns::of(&keys, algorithm))
-}
-
-/// An empty table whose first columns are `columns`.
-fn table_with(columns: CellColumns) -> (CellColumns, Table) {
-    let t = Table {
-        headers: columns.headers(),
-        csv_headers: columns.csv_headers(),
-        ..Table::default()
-    };
-    (columns, t)
+    CellColumns::of(&keys, algorithm)
 }
 
 /// Removes the `.md`, `.csv` and `.tex` of each table `stem` from `out`, where they exist.
@@ -330,4 +326,44 @@ fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{km_median_ci, ReportConfig, RunRng, Time};
+
+    fn times(events: &[Option<usize>]) -> Vec<Time> {
+        events
+            .iter()
+            .map(|&event| Time {
+                event,
+                length: 2000,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn km_median_interval_is_the_percentile_rule_of_resampled_medians() {
+        let cfg = ReportConfig::default();
+        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(0);
+        // Every run at episode 600: every resample's median is 600.
+        let same = times(&[Some(600); 6]);
+        assert_eq!(
+            km_median_ci(&same, &cfg, &mut rng),
+            (Some(600.0), Some(600.0))
+        );
+        // Half the runs never reach it: many resamples have no median, so the upper bound is
+        // "not reached"; the lower one is a reached episode.
+        let half = times(&[Some(500), Some(700), Some(900), None, None, None]);
+        let (lo, hi) = km_median_ci(&half, &cfg, &mut rng);
+        assert_eq!(hi, None);
+        assert!(lo.is_some_and(|e| (500.0..=900.0).contains(&e)), "{lo:?}");
+        // No run, or no resample: no interval.
+        assert_eq!(km_median_ci(&[], &cfg, &mut rng), (None, None));
+        let none = ReportConfig {
+            bootstrap_reps: 0,
+            ..ReportConfig::default()
+        };
+        assert_eq!(km_median_ci(&half, &none, &mut rng), (None, None));
+    }
 }
