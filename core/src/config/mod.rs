@@ -80,6 +80,10 @@ impl Default for Config {
     }
 }
 
+/// Fields every run's config records (so they are part of its id) that are not settings:
+/// the PD's step is always the environment's.
+const RECORDED_NOT_SET: [&str; 1] = ["eval.pd.dt"];
+
 impl Config {
     /// The PD controller of the evaluations, differentiating at this environment's step.
     pub fn pd(&self) -> Pd {
@@ -150,6 +154,7 @@ impl Config {
         }
         let mut out = Vec::new();
         walk("", &Config::default().to_value(), &mut out);
+        out.retain(|k| !RECORDED_NOT_SET.contains(&k.as_str()));
         out
     }
 
@@ -163,6 +168,13 @@ impl Config {
     pub fn set_all(&mut self, settings: &[(String, Value)]) -> Result<(), ConfigError> {
         let mut tree = self.to_value();
         for (key, value) in learners_first(settings, |(k, _)| k) {
+            if RECORDED_NOT_SET.contains(&key.as_str()) {
+                return Err(ConfigError::new(
+                    key,
+                    "is recorded with every run, not a setting: the PD differentiates over one \
+                     environment step (set env.dt)",
+                ));
+            }
             set_in(&mut tree, key, value.clone())?;
         }
         let cfg: Config = serde_json::from_value(tree).map_err(|e| {
@@ -337,8 +349,11 @@ mod tests {
         let keys = Config::keys();
         assert!(keys.contains(&"replay.alpha.time_constant".to_string()));
         assert!(keys.contains(&"env.eval_start".to_string()));
-        // eval.pd.dt only takes env.dt's value (the_pd_step_is_the_environment_step).
-        for k in keys.into_iter().filter(|k| k != "eval.pd.dt") {
+        assert!(
+            !keys.contains(&"eval.pd.dt".to_string()),
+            "a recorded constant"
+        );
+        for k in keys {
             let mut c = Config::default();
             let old = value_at(&c, &k);
             // The first other value the config accepts (some keys have narrow ranges).
