@@ -368,14 +368,27 @@ impl CellColumns {
             )
         })
     }
+}
 
-    /// The cell's leading values for the Markdown and LaTeX table.
-    pub fn pretty(&self, key: &CellKey, p: f64) -> Vec<String> {
-        self.values(key, Some(p), true, self.variants)
-    }
-
-    /// The cell's leading values for the CSV.
-    pub fn raw(&self, key: &CellKey, p: f64) -> Vec<String> {
-        self.values(key, Some(p), false, true)
-    }
+/// The cell of `algorithm` at `p` with the paper's setting (no variant, no other grid value),
+/// as its runs give it.
+#[cfg(test)]
+pub(crate) fn paper_cell(algorithm: Algorithm, p: f64) -> CellKey {
+    let config = crate::config::Config {
+        algorithm,
+        env: crate::env::EnvConfig {
+            p,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let run = RunInfo {
+        id: String::new(),
+        dir: Default::default(),
+        state: crate::experiment::RunState::Done,
+        config: Some(config),
+        variant: None,
+        cell: Vec::new(),
+    };
+    CellKey::of(&run).expect("a config")
 }

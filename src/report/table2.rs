@@ -324,28 +324,7 @@ pub fn write(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
-
-    /// The cell of `algorithm` at `p` with the paper's setting, as its runs give it.
-    fn key(algorithm: Algorithm, p: f64) -> CellKey {
-        let config = Config {
-            algorithm,
-            env: crate::env::EnvConfig {
-                p,
-                ..Default::default()
-            },
-            ..Config::default()
-        };
-        let run = RunInfo {
-            id: String::new(),
-            dir: Default::default(),
-            state: RunState::Done,
-            config: Some(config),
-            variant: None,
-            cell: Vec::new(),
-        };
-        CellKey::of(&run).expect("a config")
-    }
+    use crate::report::cells::paper_cell;
 
     /// The cells of a Table 2 CSV, read back from its full-precision values (failed runs
     /// without their reasons).
@@ -370,7 +349,7 @@ mod tests {
                 let (algorithm, p) = (Algorithm::parse(text("algorithm")).unwrap(), num("p"));
                 let done = count("seeds_done");
                 Cell {
-                    key: key(algorithm, p),
+                    key: paper_cell(algorithm, p),
                     algorithm,
                     p,
                     done,
@@ -430,7 +409,7 @@ mod tests {
             iqm: -50.0,
         };
         let cell = Cell {
-            key: key(Algorithm::Lap, 0.0),
+            key: paper_cell(Algorithm::Lap, 0.0),
             algorithm: Algorithm::Lap,
             p: 0.0,
             done: 2,
