@@ -15,6 +15,8 @@ pub mod stats;
 pub mod survival;
 pub mod table;
 pub mod table2;
+pub mod tables34;
+mod trajectories;
 
 use crate::experiment::run_dir as run_file;
 use std::path::Path;
@@ -256,6 +258,6 @@ pub fn report(
     md += "\n";
     md += &statistics;
     figures::learning_curves(out, &runs, cfg).context("learning-curve figure")?;
-    let controllers = controllers::report(out, &runs, cfg).context("Tables 3 and 4")?;
+    let controllers = tables34::report(out, &runs, cfg).context("Tables 3 and 4")?;
     Ok(md + "\n" + &controllers)
 }
