@@ -1,4 +1,5 @@
-# auvtrack: `make table2` reproduces the paper's Table 2; `make test` is what CI runs.
+# auvtrack: `make table2` reproduces the paper's Table 2; `make test` runs the tests, `make lint`
+# the formatting and lint checks (CI runs both, .ci/run).
 CARGO   ?= cargo
 BIN     := target/release/auvtrack
 RESULTS ?= results
@@ -7,18 +8,22 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 
-.PHONY: build test crosscheck bench smoke table2 table3 table4 sweeps ablations ablations-smoke notebooks pyenv clean
+.PHONY: build test lint crosscheck bench smoke table2 table3 table4 sweeps ablations ablations-smoke notebooks pyenv clean
 
 build:
 	$(CARGO) build --release --locked
 
 # Tests build in the release profile so that polars compiles once, for the binary and the tests.
 test: pyenv
-	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --release --locked --workspace --all-targets -- -D warnings
 	AUVTRACK_PYTHON=$(abspath $(PY)) $(CARGO) test --release --locked --workspace
 	$(PY) -m pip install --quiet --disable-pip-version-check ./python
 	$(PY) -m pytest -q python/tests
+
+# Before a commit (and in CI): rustfmt's layout and clippy's lints, warnings as errors. Not part of
+# `make test`: clippy checks every dependency again (about 2 min on 2 cores) and tests nothing.
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --release --locked --workspace --all-targets -- -D warnings
 
 # Stable-Baselines3 on this environment (needs PyTorch, ~5 GB, so not part of `make test` or CI):
 # SB3's env checker, then analysis/sb3_crosscheck.py at CROSSCHECK_SEEDS x CROSSCHECK_EPISODES

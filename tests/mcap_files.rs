@@ -1,5 +1,6 @@
-//! The MCAP files of a smoke-sized sweep, read back by the official Python reader (`mcap`
-//! from PyPI) and validated with `jsonschema` (tests/validate_mcap.py).
+//! The MCAP files of a small sweep (every algorithm, two values of p), read back by the
+//! official Python reader (`mcap` from PyPI) and validated with `jsonschema`
+//! (tests/validate_mcap.py).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -16,15 +17,23 @@ fn python() -> PathBuf {
 }
 
 #[test]
-fn smoke_mcap_files_validate_with_the_official_reader() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/smoke.toml");
-    let status = common::run(&spec, dir.path(), "2", &[]).status;
-    assert!(status.success());
+fn sweep_mcap_files_validate_with_the_official_reader() {
+    let spec = common::tiny::Tiny {
+        name: "mcap",
+        algorithms: &["ddpg", "per-ddpg", "aerdpg", "lap"],
+        p: &[0.0, 0.5],
+        episodes: 12,
+        trajectory_every: Some(5),
+        ..Default::default()
+    };
+    let (dir, spec) = common::spec_file(&spec.toml());
+    let results = dir.path().join("results");
+    let out = common::run(&spec, &results, "2", &[]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validate_mcap.py");
     let out = Command::new(python())
         .arg(script)
-        .arg(dir.path().join("smoke"))
+        .arg(results.join("mcap"))
         .output()
         .unwrap();
     let text = format!(
@@ -33,5 +42,5 @@ fn smoke_mcap_files_validate_with_the_official_reader() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(out.status.success(), "validation failed:\n{text}");
-    assert!(text.contains("in 9 MCAP files"), "{text}");
+    assert!(text.contains("in 8 MCAP files"), "{text}");
 }
