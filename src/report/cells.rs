@@ -334,7 +334,7 @@ impl CellColumns {
         self.names(true)
     }
 
-    fn values(&self, key: &CellKey, p: Option<f64>, label: bool, variant: bool) -> Vec<String> {
+    fn values(&self, key: &CellKey, p: f64, label: bool, variant: bool) -> Vec<String> {
         let mut v: Vec<String> = Vec::new();
         if self.algorithm {
             v.push(if label {
@@ -344,7 +344,7 @@ impl CellColumns {
             });
         }
         if self.p {
-            v.extend(p.map(|p| p.to_string()));
+            v.push(p.to_string());
         }
         v.extend(self.axes.iter().map(|a| axis_value(key, a)));
         if variant {
@@ -363,8 +363,8 @@ impl CellColumns {
         crate::report::table::Columns::new().group(headers, csv_headers, move |r| {
             let (key, p) = cell(r);
             (
-                self.values(key, Some(p), true, self.variants),
-                self.values(key, Some(p), false, true),
+                self.values(key, p, true, self.variants),
+                self.values(key, p, false, true),
             )
         })
     }
