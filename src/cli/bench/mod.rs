@@ -3,7 +3,7 @@
 mod gemm;
 mod measure;
 
-pub use gemm::{gemm_rates, small_rates};
+use gemm::{gemm_rates, small_rates};
 pub use measure::*;
 
 use std::process::ExitCode;
