@@ -17,6 +17,12 @@ use crate::report::{report, ReportConfig};
 pub struct ReportArgs {
     /// The experiment directory, e.g. results/table2.
     dir: PathBuf,
+    /// Report the runs of another experiment directory beside this one's (repeatable), e.g.
+    /// `--with results/table2 --only env.p=0.25` to set a study's cells beside Table 2's: the
+    /// tables then go to DIR/subsets/with=<name>,<filters>/ and compare the learners cell by
+    /// cell (`learners`).
+    #[arg(long = "with", value_name = "DIR")]
+    with: Vec<PathBuf>,
     /// Override a report key, e.g. --set report.bootstrap_reps=2000 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -56,29 +62,44 @@ pub(crate) fn report_config(overrides: &[String]) -> Result<ReportConfig, UsageE
 /// Runs `auvtrack report`.
 pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
     let cfg = report_config(&args.overrides)?;
-    if !args.dir.is_dir() {
-        return Err(UsageError(format!(
-            "{}: not an experiment directory (run `auvtrack run SPEC` first)",
-            args.dir.display()
-        ))
-        .into());
+    let dirs: Vec<&Path> = std::iter::once(&args.dir)
+        .chain(&args.with)
+        .map(PathBuf::as_path)
+        .collect();
+    for dir in &dirs {
+        if !dir.is_dir() {
+            return Err(UsageError(format!(
+                "{}: not an experiment directory (run `auvtrack run SPEC` first)",
+                dir.display()
+            ))
+            .into());
+        }
     }
     let filters = Filters::parse(&args.only)?;
     if !filters.is_empty() {
-        let all: Vec<_> = crate::report::runs::discover(&args.dir)?
-            .into_iter()
-            .filter_map(|r| r.config.map(|c| (c, r.variant)))
-            .collect();
-        if !all.iter().any(|(c, v)| filters.admit(c, v.as_deref())) {
-            let source = args.dir.display().to_string();
-            return Err(UsageError(filters.why_none(&all, &source)).into());
+        for dir in &dirs {
+            let all: Vec<_> = crate::report::runs::discover(dir)?
+                .into_iter()
+                .filter_map(|r| r.config.map(|c| (c, r.variant)))
+                .collect();
+            if !all.iter().any(|(c, v)| filters.admit(c, v.as_deref())) {
+                let source = dir.display().to_string();
+                return Err(UsageError(filters.why_none(&all, &source)).into());
+            }
         }
     }
-    let out = if filters.is_empty() {
+    let with = args.with.iter().map(|d| {
+        let name = d
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("experiment");
+        format!("with={name}")
+    });
+    let subset: Vec<String> = with.chain(args.only.iter().cloned()).collect();
+    let out = if subset.is_empty() {
         args.dir.clone()
     } else {
-        let name: String = args
-            .only
+        let name: String = subset
             .join(",")
             .chars()
             .map(|c| {
@@ -98,7 +119,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
                 .as_ref()
                 .is_some_and(|c| filters.admit(c, r.variant.as_deref()))
     };
-    let md = report(&args.dir, &out, &cfg, &select)?;
+    let md = report(&dirs, &out, &cfg, &select)?;
     if args.summary {
         print!("{}", summary(&args.dir, &out, &md));
         return Ok(ExitCode::SUCCESS);

@@ -153,6 +153,11 @@ impl CellKey {
         })
     }
 
+    /// Whether the cell's runs learn with TD3's mechanics (else with the paper's learner).
+    pub fn learns_with_td3(&self) -> bool {
+        self.td3
+    }
+
     /// Whether the two cells' runs learn with the same learner (the paper's or TD3).
     pub fn same_learner(&self, other: &CellKey) -> bool {
         self.td3 == other.td3

@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::cells::cells;
+use super::cells::{cells, CellKey};
 use super::runs::{curves, RunInfo};
 use super::stats::{bootstrap_ci, iqm, mean, Resamples};
 use super::ReportConfig;
@@ -56,6 +56,16 @@ pub fn color(a: Algorithm) -> RGBColor {
         Algorithm::Aerdpg => RGBColor(44, 160, 44),
         Algorithm::Lap => RGBColor(148, 103, 189),
     }
+}
+
+/// Whether the cells `keys` can be told apart by their algorithm's colour: they share one
+/// setting and one learner (else two cells of an algorithm would share a colour, and each cell
+/// takes its own from the palette).
+pub fn colour_by_algorithm<'a>(mut keys: impl Iterator<Item = &'a CellKey>) -> bool {
+    let Some(first) = keys.next() else {
+        return true;
+    };
+    keys.all(|k| k.setting == first.setting && k.same_learner(first))
 }
 
 /// Trailing mean over the last `w` values (fewer at the start).
@@ -285,7 +295,7 @@ pub fn learning_curves(
     let refs: Vec<&RunInfo> = done.iter().collect();
     let all = curves(&refs, "return")?;
     let groups = cells(&done);
-    let one_setting = groups.iter().all(|(k, _)| k.setting == groups[0].0.setting);
+    let by_algorithm = colour_by_algorithm(groups.iter().map(|(k, _)| k));
     let mut ps: Vec<f64> = done
         .iter()
         .filter_map(|r| r.config.as_ref().map(|c| c.env.p))
@@ -308,7 +318,7 @@ pub fn learning_curves(
                 .collect();
             bands.push(Band {
                 label: format!("{} (n={})", key.label(), seeds.len()),
-                color: if one_setting {
+                color: if by_algorithm {
                     color(key.algorithm())
                 } else {
                     palette(i)

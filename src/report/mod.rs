@@ -160,14 +160,14 @@ pub fn run_metrics(
 pub type RunSelection<'a> = &'a dyn Fn(&RunInfo) -> bool;
 
 /// `cfg` as it can be used for the `selected` runs: an error if `report.reference` names no
-/// setting of any run started in `dir` (`reference_started` false: a typo); without the
+/// setting of any run started in `dirs` (`reference_started` false: a typo); without the
 /// reference, and a warning, if its runs have not finished yet (a sweep in progress), so that
 /// the rest of the report is still written.
 fn with_reference_checked(
     cfg: &ReportConfig,
     reference_started: bool,
     selected: &[RunInfo],
-    dir: &Path,
+    dirs: &[&Path],
 ) -> anyhow::Result<ReportConfig> {
     let mut cfg = cfg.clone();
     if cfg.reference.is_empty() {
@@ -178,7 +178,10 @@ fn with_reference_checked(
         reference_started,
         "report.reference = {:?} names no setting of the runs in {} (a grid axis KEY=VALUE or variant=NAME)",
         cfg.reference,
-        dir.display()
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if !selected
         .iter()
@@ -216,17 +219,43 @@ fn damaged_runs(runs: &[RunInfo]) -> Vec<String> {
     damaged
 }
 
-/// Reads the runs of `experiment_dir` that `select` admits and writes `runs.{csv,parquet}`
-/// (every run's metrics), `table2.{md,csv,tex}`, Tables 3 and 4 and the figures into `out`;
-/// returns the Markdown. A pure function of the run records.
+/// The runs of every directory of `dirs`, in that order, each run once: a run id found again
+/// in a later directory (a copied record) is the same config and seed, so the first is kept
+/// and the repeat named on stderr.
+fn discover_all(dirs: &[&Path]) -> anyhow::Result<Vec<RunInfo>> {
+    let mut runs: Vec<RunInfo> = Vec::new();
+    for dir in dirs {
+        for r in discover(dir)? {
+            match runs.iter().find(|k| k.id == r.id) {
+                Some(kept) => eprintln!(
+                    "warning: run {} is also in {}: the one in {} is reported",
+                    r.dir.display(),
+                    kept.dir.parent().unwrap_or(Path::new("")).display(),
+                    kept.dir.parent().unwrap_or(Path::new("")).display()
+                ),
+                None => runs.push(r),
+            }
+        }
+    }
+    Ok(runs)
+}
+
+/// Reads the runs of the experiment directories `dirs` (the first names the report; the others
+/// add their runs beside its own, e.g. Table 2's cells beside a study of another learner) that
+/// `select` admits and writes `runs.{csv,parquet}` (every run's metrics), `table2.{md,csv,tex}`,
+/// Tables 3 and 4 and the figures into `out`; returns the Markdown. A pure function of the run
+/// records.
 pub fn report(
-    experiment_dir: &Path,
+    dirs: &[&Path],
     out: &Path,
     cfg: &ReportConfig,
     select: RunSelection,
 ) -> anyhow::Result<String> {
     cfg.validate().map_err(anyhow::Error::msg)?;
-    let mut runs = discover(experiment_dir)?;
+    let (experiment_dir, others) = dirs
+        .split_first()
+        .context("a report needs an experiment directory")?;
+    let mut runs = discover_all(dirs)?;
     // Named whatever the selection (`--sealed` would hide them) and whether config.json reads.
     let damaged = damaged_runs(&runs);
     runs.retain(|r| r.config.is_some());
@@ -234,7 +263,7 @@ pub fn report(
         .iter()
         .any(|r| cells::Setting::of(r).is(&cfg.reference));
     runs.retain(|r| select(r));
-    let cfg = &with_reference_checked(cfg, reference_started, &runs, experiment_dir)?;
+    let cfg = &with_reference_checked(cfg, reference_started, &runs, dirs)?;
     for (cell, keys) in cells::mixed_cells(&cells(&runs)) {
         eprintln!(
             "warning: the runs of cell {cell} differ in more than their seed ({}): an edited spec rerun into the same directory? They are pooled.",
@@ -244,10 +273,18 @@ pub fn report(
     let metrics = run_metrics(&runs, cfg.metrics())?;
     run_table::write(out, &runs, &metrics, cfg.metrics())?;
     let cells = table2::table2_cells(&runs, &metrics, cfg);
-    let name = experiment_dir
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("experiment");
+    let dir_name = |d: &Path| {
+        d.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("experiment")
+            .to_string()
+    };
+    let mut name = dir_name(experiment_dir);
+    if !others.is_empty() {
+        let others: Vec<String> = others.iter().map(|d| dir_name(d)).collect();
+        name = format!("{name} with {}", others.join(", "));
+    }
+    let name = name.as_str();
     let lengths: Vec<usize> = runs
         .iter()
         .filter(|r| r.state == RunState::Done)

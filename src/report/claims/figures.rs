@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use super::CellRuns;
-use crate::report::figures::{color, palette, save, Axes, Band, Panel};
+use crate::report::figures::{color, colour_by_algorithm, palette, save, Axes, Band, Panel};
 use crate::report::stats::{bootstrap, percentile_interval, performance_profile, Resamples};
 use crate::report::survival::{kaplan_meier, reached_by};
 use crate::report::ReportConfig;
@@ -21,9 +21,9 @@ pub(super) fn figures(
     let mut ps: Vec<f64> = cells.iter().map(|c| c.p).collect();
     ps.sort_by(f64::total_cmp);
     ps.dedup();
-    let one_setting = cells.iter().all(|c| c.key.setting == cells[0].key.setting);
+    let by_algorithm = colour_by_algorithm(cells.iter().map(|c| &c.key));
     let colour = |i: usize, c: &CellRuns| {
-        if one_setting {
+        if by_algorithm {
             color(c.key.algorithm())
         } else {
             palette(i)

@@ -6,6 +6,7 @@
 
 mod figures;
 mod improvement;
+mod learners;
 mod over_reference;
 mod verdicts;
 
@@ -24,6 +25,7 @@ use crate::replay::Algorithm;
 use crate::rng::RunRng;
 use figures::figures;
 use improvement::improvement;
+use learners::learners;
 use over_reference::over_reference;
 use verdicts::verdicts;
 
@@ -140,8 +142,9 @@ fn episodes_text(e: Option<f64>) -> String {
     e.map_or("not reached".into(), |e| pretty(Some(e), 0))
 }
 
-/// Writes `statistics`, `improvement`, `verdicts` and, with `report.reference` set,
-/// `over_reference` and `over_reference_across_p` (each as `.md`, `.csv` and `.tex`), and the
+/// Writes `statistics`, `improvement`, `verdicts`, with `report.reference` set
+/// `over_reference` and `over_reference_across_p`, and with cells of both learners `learners`
+/// (each as `.md`, `.csv` and `.tex`), and the
 /// figures `episodes_to_threshold` and `performance_profile` into `out`; returns the Markdown.
 pub fn write(
     out: &Path,
@@ -289,10 +292,14 @@ pub fn write(
         .collect();
     md += &super::pairing::write(out, &seeds)?;
     // Tables this report does not write are removed, lest an earlier report's be read as its.
-    remove_tables(out, &["over_reference", "over_reference_across_p"])?;
+    remove_tables(
+        out,
+        &["over_reference", "over_reference_across_p", "learners"],
+    )?;
     if !cfg.reference.is_empty() {
         md += &over_reference(out, &cells, cfg, &mut rng)?;
     }
+    md += &learners(out, &cells, cfg, &mut rng)?;
     figures(out, &cells, cfg, &mut rng)?;
     Ok(md)
 }

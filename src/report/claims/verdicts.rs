@@ -125,7 +125,9 @@ pub(super) fn verdicts(
         .into_iter()
         .zip(decided)
         .map(|((aerdpg, other, claim, better), decision)| {
+            // The paper's figures are its own learner's: none beside a TD3 cell.
             let paper = crate::report::paper::table2(Algorithm::Aerdpg, aerdpg.p)
+                .filter(|_| !aerdpg.key.learns_with_td3())
                 .zip(crate::report::paper::table2(
                     other.key.algorithm(),
                     aerdpg.p,

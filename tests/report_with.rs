@@ -1,0 +1,206 @@
+//! A study reported beside another directory's runs (`auvtrack report DIR --with OTHER`): the
+//! cells of both in every table, written to DIR/subsets/with=OTHER/, and each TD3 cell compared
+//! with the paper's learner's cell of the same sampler, with P equal to the Mann-Whitney
+//! statistic computed here from the late-stage scores in `runs.csv`.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use common::tiny::Tiny;
+use polars::prelude::*;
+
+/// Uniform and PER replay at p = 0, 3 seeds, with the paper's learner or TD3's.
+fn spec(name: &'static str, agent: &'static str) -> String {
+    Tiny {
+        name,
+        seeds: 3,
+        algorithms: &["ddpg", "per-ddpg"],
+        p: &[0.0],
+        steps: 50,
+        width: 16,
+        batch: 16,
+        capacity: 500,
+        episodes: 16,
+        trajectory_every: Some(0),
+        eval_episodes: 2,
+        eval_p: &[0.0],
+        agent,
+        ..Tiny::default()
+    }
+    .toml()
+}
+
+/// Both sweeps into one results directory: (paper, td3).
+fn sweeps(dir: &Path) -> (PathBuf, PathBuf) {
+    let results = dir.join("results");
+    for (name, agent) in [("paper", ""), ("td3", "learner = \"td3\"\n")] {
+        let spec_path = dir.join(format!("{name}.toml"));
+        std::fs::write(&spec_path, spec(name, agent)).unwrap();
+        common::run_ok(&spec_path, &results, "2");
+    }
+    (results.join("paper"), results.join("td3"))
+}
+
+fn report(args: &[&Path]) -> Output {
+    Command::new(common::bin())
+        .arg("report")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn read_csv(path: &Path) -> DataFrame {
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .unwrap()
+        .finish()
+        .unwrap()
+}
+
+fn strings(df: &DataFrame, name: &str) -> Vec<String> {
+    let c = df.column(name).unwrap().cast(&DataType::String).unwrap();
+    let c = c.str().unwrap();
+    (0..c.len())
+        .map(|i| c.get(i).unwrap_or_default().to_string())
+        .collect()
+}
+
+fn numbers(df: &DataFrame, name: &str) -> Vec<f64> {
+    let c = df.column(name).unwrap().cast(&DataType::Float64).unwrap();
+    let c = c.f64().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap()).collect()
+}
+
+/// P(a > b) with ties one half, over all n m pairs.
+fn mann_whitney(a: &[f64], b: &[f64]) -> f64 {
+    let wins: f64 = a
+        .iter()
+        .flat_map(|x| b.iter().map(move |y| (x, y)))
+        .map(|(x, y)| match x.partial_cmp(y).unwrap() {
+            std::cmp::Ordering::Greater => 1.0,
+            std::cmp::Ordering::Equal => 0.5,
+            std::cmp::Ordering::Less => 0.0,
+        })
+        .sum();
+    wins / (a.len() * b.len()) as f64
+}
+
+#[test]
+fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler() {
+    let dir = tempfile::tempdir().unwrap();
+    let (paper, td3) = sweeps(dir.path());
+
+    // Alone, a study of one learner has no learners table.
+    let out = report(&[&td3]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    assert!(!td3.join("learners.csv").exists());
+
+    let out = report(&[&td3, Path::new("--with"), &paper]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let pooled = td3.join("subsets").join("with=paper");
+    let table = std::fs::read_to_string(pooled.join("table2.md")).unwrap();
+    assert!(table.starts_with("# Table 2: td3 with paper"), "{table}");
+    for cell in [
+        "| DDPG |",
+        "| PER DDPG |",
+        "| TD3 + uniform |",
+        "| TD3 + PER |",
+    ] {
+        assert!(table.contains(cell), "{cell} missing: {table}");
+    }
+    // The paper's figures stand beside its own learner's cells only.
+    let row = |cell: &str| {
+        table
+            .lines()
+            .find(|l| l.starts_with(cell))
+            .unwrap()
+            .to_string()
+    };
+    assert!(row("| DDPG | 0 |").contains("| -18.44 |"), "{table}");
+    assert!(!row("| TD3 + uniform | 0 |").contains("-18.44"), "{table}");
+    // The report of the study's own directory is left as it was.
+    assert!(!td3.join("learners.csv").exists());
+
+    // Every run of both directories, once.
+    let runs = read_csv(&pooled.join("runs.csv"));
+    assert_eq!(runs.height(), 12, "{runs}");
+    let ids = strings(&runs, "run");
+    let score = |id: &str| numbers(&runs, "late_median")[ids.iter().position(|r| r == id).unwrap()];
+    let learner_of = |id: &str| -> bool {
+        let in_td3 = td3.join(id).join("DONE").exists();
+        assert!(
+            in_td3 != paper.join(id).join("DONE").exists(),
+            "{id} in both"
+        );
+        in_td3
+    };
+    let algorithms = strings(&runs, "algorithm");
+    let scores = |algorithm: &str, is_td3: bool| -> Vec<f64> {
+        ids.iter()
+            .zip(&algorithms)
+            .filter(|(id, a)| *a == algorithm && learner_of(id) == is_td3)
+            .map(|(id, _)| score(id))
+            .collect()
+    };
+
+    let t = read_csv(&pooled.join("learners.csv"));
+    assert_eq!(t.height(), 2, "{t}");
+    let samplers = strings(&t, "sampler");
+    let p_better = numbers(&t, "p_better");
+    let (lo, hi) = (
+        numbers(&t, "p_better_ci_low"),
+        numbers(&t, "p_better_ci_high"),
+    );
+    for (i, sampler) in samplers.iter().enumerate() {
+        let (a, b) = (scores(sampler, true), scores(sampler, false));
+        assert_eq!((a.len(), b.len()), (3, 3), "{sampler}");
+        let want = mann_whitney(&a, &b);
+        assert!(
+            (p_better[i] - want).abs() < 1e-12,
+            "{sampler}: {} vs {want}",
+            p_better[i]
+        );
+        assert!(lo[i] <= p_better[i] && p_better[i] <= hi[i], "{t}");
+    }
+    assert_eq!(numbers(&t, "runs_td3"), vec![3.0, 3.0]);
+    assert_eq!(numbers(&t, "runs_paper"), vec![3.0, 3.0]);
+    let md = std::fs::read_to_string(pooled.join("learners.md")).unwrap();
+    assert!(md.contains("| TD3 + PER against PER DDPG |"), "{md}");
+    // Three runs a side decide nothing, and the table says so.
+    assert!(md.contains("too few runs"), "{md}");
+}
+
+#[test]
+fn a_run_in_both_directories_is_reported_once_and_a_missing_one_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (paper, td3) = sweeps(dir.path());
+    // A record copied into the other directory.
+    let copied = common::run_dirs(&paper).remove(0);
+    let id = copied.file_name().unwrap();
+    let copy = td3.join(id);
+    std::fs::create_dir(&copy).unwrap();
+    for f in std::fs::read_dir(&copied).unwrap() {
+        let f = f.unwrap().path();
+        if f.is_file() {
+            std::fs::copy(&f, copy.join(f.file_name().unwrap())).unwrap();
+        }
+    }
+    let out = report(&[&td3, Path::new("--with"), &paper]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let err = common::stderr(&out);
+    assert!(err.contains("is also in"), "{err}");
+    let runs = read_csv(&td3.join("subsets").join("with=paper").join("runs.csv"));
+    assert_eq!(runs.height(), 12, "{runs}");
+
+    let missing = dir.path().join("results").join("nowhere");
+    let out = report(&[&td3, Path::new("--with"), &missing]);
+    assert!(!out.status.success());
+    let err = common::stderr(&out);
+    assert!(
+        err.contains("nowhere") && err.contains("not an experiment directory"),
+        "{err}"
+    );
+}
