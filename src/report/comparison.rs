@@ -174,6 +174,37 @@ pub struct Decision {
     pub needed: Option<usize>,
 }
 
+/// A row of a comparing table: what it compares (`of`), the probability of improvement and
+/// what the runs decide of it.
+pub struct Decided<T> {
+    /// What the row compares (its cells, and anything else the table shows of them).
+    pub of: T,
+    /// The probability of improvement.
+    pub better: Improvement,
+    /// What it decides, read within the table's family.
+    pub decision: Decision,
+}
+
+/// The comparisons `compared` (each what it compares and its probability of improvement)
+/// decided as one family ([`decisions`]), in the order given.
+pub fn decided<T>(
+    compared: Vec<(T, Improvement)>,
+    words: Words,
+    cfg: &ReportConfig,
+) -> Vec<Decided<T>> {
+    let family: Vec<&Improvement> = compared.iter().map(|(_, i)| i).collect();
+    let decisions = decisions(&family, words, cfg);
+    compared
+        .into_iter()
+        .zip(decisions)
+        .map(|((of, better), decision)| Decided {
+            of,
+            better,
+            decision,
+        })
+        .collect()
+}
+
 /// The decisions of a family of comparisons (one table), in the order given, worded by
 /// `words`. Holm's step-down runs over the comparisons that have enough runs for a verdict.
 pub fn decisions(family: &[&Improvement], words: Words, cfg: &ReportConfig) -> Vec<Decision> {

@@ -6,7 +6,7 @@ use std::path::Path;
 use super::{cell_columns, same_cell, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::comparison::{
-    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
+    decided, decision_columns, decisions_note, Decided, Improvement, Words,
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
@@ -22,14 +22,14 @@ const COMPARISONS: [(Algorithm, Algorithm); 5] = [
     (Algorithm::Lap, Algorithm::PerDdpg),
 ];
 
-/// A row of the improvement table: a run of `first` against a run of `other` (same setting
-/// and p).
-struct Row<'a> {
+/// What a row of the improvement table compares: a run of `first` against a run of `other`
+/// (same setting and p).
+struct Pair<'a> {
     first: &'a CellRuns<'a>,
     other: &'a CellRuns<'a>,
-    better: Improvement,
-    decision: Decision,
 }
+
+type Row<'a> = Decided<Pair<'a>>;
 
 /// `improvement.{md,csv,tex}`: per setting and p, the probability that a run of one algorithm
 /// has a higher late-stage score than a run of another ([`COMPARISONS`]), and what it decides.
@@ -46,7 +46,8 @@ pub(super) fn improvement(
             let Some(o) = same_cell(cells, c, *other) else {
                 continue;
             };
-            rows.push((c, o, Improvement::of(&c.scores(), &o.scores(), cfg, rng)));
+            let better = Improvement::of(&c.scores(), &o.scores(), cfg, rng);
+            rows.push((Pair { first: c, other: o }, better));
         }
     }
     if rows.is_empty() {
@@ -55,7 +56,7 @@ pub(super) fn improvement(
     // The paper's comparisons alone keep the paper's words (AERDPG against the other).
     let only_aerdpg = rows
         .iter()
-        .all(|(c, ..)| c.key.algorithm() == Algorithm::Aerdpg);
+        .all(|(pair, _)| pair.first.key.algorithm() == Algorithm::Aerdpg);
     let first = if only_aerdpg { "AERDPG" } else { "the first" };
     let words = Words {
         better: if only_aerdpg {
@@ -65,22 +66,11 @@ pub(super) fn improvement(
         },
         worse: "the other better",
     };
-    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
-    let decided = decisions(&family, words, cfg);
-    let rows: Vec<Row> = rows
-        .into_iter()
-        .zip(decided)
-        .map(|((a, other, better), decision)| Row {
-            first: a,
-            other,
-            better,
-            decision,
-        })
-        .collect();
-    let mut columns = cell_columns(cells, false).leading(|r: &Row| (&r.first.key, r.first.p));
+    let rows = decided(rows, words, cfg);
+    let mut columns = cell_columns(cells, false).leading(|r: &Row| (&r.of.first.key, r.of.first.p));
     if !only_aerdpg {
         columns = columns.column("first", &["first"], |r: &Row| {
-            let a = &r.first.key;
+            let a = &r.of.first.key;
             (a.algorithm_label(), vec![a.algorithm().name().to_string()])
         });
     }
@@ -89,7 +79,7 @@ pub(super) fn improvement(
             format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
             &["other"],
             |r: &Row| {
-                let o = &r.other.key;
+                let o = &r.of.other.key;
                 (o.algorithm_label(), vec![o.algorithm().name().to_string()])
             },
         )

@@ -6,19 +6,19 @@ use std::path::Path;
 
 use super::{cell_columns, CellRuns};
 use crate::report::comparison::{
-    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
+    decided, decision_columns, decisions_note, Decided, Improvement, Words,
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
 use crate::rng::RunRng;
 
-/// A row of the learners table: a TD3 cell against the paper's learner's cell.
-struct Row<'a> {
+/// What a row of the learners table compares: a TD3 cell and the paper's learner's cell.
+struct Pair<'a> {
     td3: &'a CellRuns<'a>,
     paper: &'a CellRuns<'a>,
-    better: Improvement,
-    decision: Decision,
 }
+
+type Row<'a> = Decided<Pair<'a>>;
 
 const WORDS: Words = Words {
     better: "TD3 better",
@@ -43,34 +43,24 @@ pub(super) fn learners(
                 && o.key.algorithm() == c.key.algorithm()
                 && o.p == c.p
         });
-        if let Some(o) = paper {
-            rows.push((c, o, Improvement::of(&c.scores(), &o.scores(), cfg, rng)));
+        if let Some(paper) = paper {
+            let better = Improvement::of(&c.scores(), &paper.scores(), cfg, rng);
+            rows.push((Pair { td3: c, paper }, better));
         }
     }
     if rows.is_empty() {
         return Ok(String::new());
     }
-    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
-    let decided = decisions(&family, WORDS, cfg);
-    let rows: Vec<Row> = rows
-        .into_iter()
-        .zip(decided)
-        .map(|((td3, paper, better), decision)| Row {
-            td3,
-            paper,
-            better,
-            decision,
-        })
-        .collect();
+    let rows = decided(rows, WORDS, cfg);
     let columns = cell_columns(cells, false)
-        .leading(|r: &Row| (&r.td3.key, r.td3.p))
+        .leading(|r: &Row| (&r.of.td3.key, r.of.td3.p))
         .column("cells", &["sampler"], |r: &Row| {
             let text = format!(
                 "{} against {}",
-                r.td3.key.algorithm_label(),
-                r.paper.key.algorithm_label()
+                r.of.td3.key.algorithm_label(),
+                r.of.paper.key.algorithm_label()
             );
-            (text, vec![r.td3.key.algorithm().name().to_string()])
+            (text, vec![r.of.td3.key.algorithm().name().to_string()])
         })
         .column(
             "runs (TD3, paper's)",

@@ -6,7 +6,7 @@ use std::path::Path;
 use super::{cell_columns, CellRuns};
 use crate::report::cells::CellKey;
 use crate::report::comparison::{
-    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
+    decided, decision_columns, decisions_note, Decided, Improvement, Words,
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
@@ -31,20 +31,16 @@ fn reference_cell<'a>(
 }
 
 /// A row of `over_reference`: a cell against the reference's cell of the same algorithm and p.
-struct Row<'a> {
-    cell: &'a CellRuns<'a>,
-    better: Improvement,
-    decision: Decision,
-}
+type Row<'a> = Decided<&'a CellRuns<'a>>;
 
-/// A row of `over_reference_across_p`: a setting and algorithm against the reference, averaged
-/// over the values `ps` of p at which both ran (`cell` is its first cell).
-struct AcrossRow<'a> {
+/// What a row of `over_reference_across_p` compares: a setting and algorithm against the
+/// reference, averaged over the values `ps` of p at which both ran (`cell` is its first cell).
+struct Across<'a> {
     cell: &'a CellRuns<'a>,
     ps: Vec<f64>,
-    better: Improvement,
-    decision: Decision,
 }
+
+type AcrossRow<'a> = Decided<Across<'a>>;
 
 /// `over_reference.{md,csv,tex}`: per algorithm and p, the probability that a run of each
 /// setting scores higher than a run of the reference setting (`report.reference`).
@@ -62,19 +58,9 @@ pub(super) fn over_reference(
         };
         rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg, rng)));
     }
-    let family: Vec<&Improvement> = rows.iter().map(|(_, i)| i).collect();
-    let decided = decisions(&family, SETTING_WORDS, cfg);
-    let rows: Vec<Row> = rows
-        .into_iter()
-        .zip(decided)
-        .map(|((cell, better), decision)| Row {
-            cell,
-            better,
-            decision,
-        })
-        .collect();
+    let rows = decided(rows, SETTING_WORDS, cfg);
     let columns = cell_columns(cells, true)
-        .leading(|r: &Row| (&r.cell.key, r.cell.p))
+        .leading(|r: &Row| (&r.of.key, r.of.p))
         .column(
             format!("P(setting > {}) [{pct} CI]", cfg.reference),
             &["poi_over_reference", "ci_low", "ci_high"],
@@ -143,32 +129,25 @@ pub(super) fn over_reference_across_p(
         if strata.len() < 2 {
             continue;
         }
-        rows.push((c, ps, Improvement::across(&strata, cfg, rng)));
+        rows.push((
+            Across { cell: c, ps },
+            Improvement::across(&strata, cfg, rng),
+        ));
     }
     if rows.is_empty() {
         return Ok(String::new());
     }
-    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
-    let decided = decisions(&family, SETTING_WORDS, cfg);
-    let rows: Vec<AcrossRow> = rows
-        .into_iter()
-        .zip(decided)
-        .map(|((cell, ps, better), decision)| AcrossRow {
-            cell,
-            ps,
-            better,
-            decision,
-        })
-        .collect();
+    let rows = decided(rows, SETTING_WORDS, cfg);
     let columns = cell_columns(cells, true)
         .without_p()
-        .leading(|r: &AcrossRow| (&r.cell.key, r.cell.p))
+        .leading(|r: &AcrossRow| (&r.of.cell.key, r.of.cell.p))
         .column(
             "p",
             &["p_values", "runs_setting", "runs_reference"],
             |r: &AcrossRow| {
                 let p_text = |sep: &str| {
-                    r.ps.iter()
+                    r.of.ps
+                        .iter()
                         .map(|p| p.to_string())
                         .collect::<Vec<_>>()
                         .join(sep)

@@ -6,7 +6,7 @@ use std::path::Path;
 use super::{cell_columns, failed, same_cell, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::comparison::{
-    decision_columns, decisions, decisions_note, Decision, Improvement, Words,
+    decided, decision_columns, decisions_note, Decided, Improvement, Words,
 };
 use crate::report::metrics::RunMetrics;
 use crate::report::stats::Resamples;
@@ -70,16 +70,16 @@ impl Claim {
     }
 }
 
-/// A row of the verdicts table: a claim for AERDPG against another algorithm, the paper's
-/// own two numbers for it (AERDPG's, the other's, whether AERDPG is ahead), and ours.
-struct Row<'a> {
+/// What a row of the verdicts table compares: a claim for AERDPG against another algorithm,
+/// with the paper's own two numbers for it (AERDPG's, the other's, whether AERDPG is ahead).
+struct Claimed<'a> {
     aerdpg: &'a CellRuns<'a>,
     other: &'a CellRuns<'a>,
     claim: Claim,
     paper: Option<(f64, f64, bool)>,
-    better: Improvement,
-    decision: Decision,
 }
+
+type Row<'a> = Decided<Claimed<'a>>;
 
 /// `verdicts.{md,csv,tex}`: each of the paper's Table 2 claims for AERDPG (per setting, p and
 /// other algorithm), the paper's own two numbers, the probability that an AERDPG run is better
@@ -108,57 +108,48 @@ pub(super) fn verdicts(
                         .collect()
                 };
                 let better = Improvement::of(&values(a), &values(o), cfg, rng);
-                rows.push((a, o, claim, better));
+                // The paper's figures are its own learner's: none beside a TD3 cell.
+                let paper = crate::report::paper::table2(Algorithm::Aerdpg, a.p)
+                    .filter(|_| !a.key.learns_with_td3())
+                    .zip(crate::report::paper::table2(o.key.algorithm(), a.p))
+                    .map(|(pa, po)| claim.paper(pa, po));
+                let claimed = Claimed {
+                    aerdpg: a,
+                    other: o,
+                    claim,
+                    paper,
+                };
+                rows.push((claimed, better));
             }
         }
     }
     if rows.is_empty() {
         return Ok(String::new());
     }
-    let family: Vec<&Improvement> = rows.iter().map(|(.., i)| i).collect();
     let words = Words {
         better: "holds",
         worse: "does not hold (the other is better)",
     };
-    let decided = decisions(&family, words, cfg);
-    let rows: Vec<Row> = rows
-        .into_iter()
-        .zip(decided)
-        .map(|((aerdpg, other, claim, better), decision)| {
-            // The paper's figures are its own learner's: none beside a TD3 cell.
-            let paper = crate::report::paper::table2(Algorithm::Aerdpg, aerdpg.p)
-                .filter(|_| !aerdpg.key.learns_with_td3())
-                .zip(crate::report::paper::table2(
-                    other.key.algorithm(),
-                    aerdpg.p,
-                ))
-                .map(|(pa, po)| claim.paper(pa, po));
-            Row {
-                aerdpg,
-                other,
-                claim,
-                paper,
-                better,
-                decision,
-            }
-        })
-        .collect();
+    let rows = decided(rows, words, cfg);
     let threshold = cfg.threshold;
     let columns = cell_columns(cells, false)
-        .leading(|r: &Row| (&r.aerdpg.key, r.aerdpg.p))
+        .leading(|r: &Row| (&r.of.aerdpg.key, r.of.aerdpg.p))
         .column("AERDPG ...", &["claim"], move |r: &Row| {
-            (r.claim.text(threshold), vec![format!("{:?}", r.claim)])
+            (
+                r.of.claim.text(threshold),
+                vec![format!("{:?}", r.of.claim)],
+            )
         })
         .column("than", &["other"], |r: &Row| {
-            let o = &r.other.key;
+            let o = &r.of.other.key;
             (o.algorithm_label(), vec![o.algorithm().name().to_string()])
         })
         .column(
             "paper: AERDPG vs the other",
             &["paper_aerdpg", "paper_other", "paper_aerdpg_ahead"],
             |r: &Row| {
-                let digits = if r.claim == Claim::Sooner { 0 } else { 2 };
-                let text = r.paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
+                let digits = if r.of.claim == Claim::Sooner { 0 } else { 2 };
+                let text = r.of.paper.map_or("n/a".to_string(), |(pa, po, ahead)| {
                     let ahead = if ahead {
                         "AERDPG ahead"
                     } else {
@@ -167,11 +158,11 @@ pub(super) fn verdicts(
                     let (pa, po) = (pretty(Some(pa), digits), pretty(Some(po), digits));
                     format!("{pa} vs {po} ({ahead})")
                 });
-                let (pa, po, ahead) = r
-                    .paper
-                    .map_or((None, None, String::new()), |(pa, po, ahead)| {
-                        (Some(pa), Some(po), ahead.to_string())
-                    });
+                let (pa, po, ahead) =
+                    r.of.paper
+                        .map_or((None, None, String::new()), |(pa, po, ahead)| {
+                            (Some(pa), Some(po), ahead.to_string())
+                        });
                 (text, vec![raw(pa), raw(po), ahead])
             },
         )
