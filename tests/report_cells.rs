@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::bin;
+use common::read_csv;
 use common::tiny::Tiny;
 use polars::prelude::*;
 
@@ -69,15 +70,6 @@ fn report(exp: &Path, args: &[&str]) -> std::process::Output {
         .arg(exp)
         .args(args)
         .output()
-        .unwrap()
-}
-
-fn read_csv(path: &Path) -> DataFrame {
-    CsvReadOptions::default()
-        .with_has_header(true)
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))
-        .unwrap()
-        .finish()
         .unwrap()
 }
 

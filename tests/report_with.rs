@@ -8,6 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use common::read_csv;
 use common::tiny::Tiny;
 use polars::prelude::*;
 
@@ -48,15 +49,6 @@ fn report(args: &[&Path]) -> Output {
         .arg("report")
         .args(args)
         .output()
-        .unwrap()
-}
-
-fn read_csv(path: &Path) -> DataFrame {
-    CsvReadOptions::default()
-        .with_has_header(true)
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))
-        .unwrap()
-        .finish()
         .unwrap()
 }
 

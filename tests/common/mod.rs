@@ -60,3 +60,14 @@ pub fn run_dirs(exp: &Path) -> Vec<PathBuf> {
 pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).to_string()
 }
+
+/// A CSV the report wrote, read back by polars' own reader (headers on the first line).
+pub fn read_csv(path: &Path) -> polars::prelude::DataFrame {
+    use polars::prelude::*;
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .finish()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
