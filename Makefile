@@ -8,7 +8,7 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 
-.PHONY: build test lint crosscheck bench smoke table2 table3 table4 sweeps ablations ablations-smoke notebooks pyenv clean
+.PHONY: build test lint crosscheck bench smoke table2 table3 table4 reports sweeps ablations ablations-smoke notebooks pyenv clean
 
 build:
 	$(CARGO) build --release --locked
@@ -76,6 +76,25 @@ smoke: build
 
 table3 table4: build
 	$(BIN) report $(RESULTS)/table2
+
+# Every committed study's tables and figures again from its run records, each with the report
+# settings its README gives (its reference, its late stage), sealed runs only (a sweep may be
+# writing beside them). On a machine with the records' CPU features the files come out as
+# committed (`git status results` shows nothing); table2-early-start is an old report kept as
+# it was (its README). A study without sealed runs yet is named and skipped.
+reports: build
+	@set -e; report() { d=$$1; shift; if ls $(RESULTS)/$$d/*/DONE > /dev/null 2>&1; then echo "report $$d $$*"; $(BIN) report $(RESULTS)/$$d --sealed "$$@" > /dev/null; else echo "$(RESULTS)/$$d: no records, skipped"; fi; }; \
+	report table2; \
+	report table2 $(foreach s,0 1 2 3 4 5 6 7 8 9,--only seed=$(s)); \
+	report ablation-alpha --set report.reference=variant=linear-1000; \
+	report ablation-offset-b --set report.reference=replay.offset_b=1e-6; \
+	report ddpg-collapse --set report.late_from=0.667 --set report.reference=variant=spec; \
+	report precision --set report.late_from=0.667 --set report.reference=agent.precision=f32; \
+	report samplers-400; \
+	report sb3-crosscheck --set report.late_from=0.667; \
+	report reward-readings --set report.reference=variant=spec; \
+	report sound-learners; \
+	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25
 
 # The ablations of the notebooks: quick (tens of minutes) and smoke (CI) sizes.
 ablations: build
