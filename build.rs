@@ -1,9 +1,23 @@
 //! Records the git commit the binary is built from (`AUVTRACK_GIT`, `-dirty` when the sources
-//! differ from it), for each run's DONE, and the git tree of the sources themselves
+//! differ from it), for each run's DONE, and the git tree of the sources a run executes
 //! (`AUVTRACK_SOURCES`, as built, committed or not), which names the code a checkpoint needs:
-//! a commit that changes only results or documents leaves it, and checkpoints, valid.
+//! a commit that changes only results, documents, the report or the benchmarks leaves it, and
+//! checkpoints, valid.
 
 use std::process::Command;
+
+/// The sources a run executes, as git pathspecs: all of the code but the report and the
+/// benchmarks, which no run calls (`auvtrack run` trains, evaluates and writes records only).
+const RUN_SOURCES: [&str; 8] = [
+    "src",
+    "core",
+    "Cargo.toml",
+    "Cargo.lock",
+    "build.rs",
+    ":(exclude)src/report",
+    ":(exclude)src/cli/report.rs",
+    ":(exclude)src/cli/bench",
+];
 
 fn main() {
     let git = |args: &[&str]| {
@@ -45,14 +59,18 @@ fn main() {
             .filter(|o| o.status.success())
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
     };
-    let sources = ["src", "core", "Cargo.toml", "Cargo.lock", "build.rs"];
-    let added = in_scratch(&[&["add", "--"][..], &sources[..]].concat());
+    let added = in_scratch(&[&["add", "--"][..], &RUN_SOURCES[..]].concat());
     if let Some(tree) = added.and_then(|_| in_scratch(&["write-tree"])) {
         println!(
             "cargo:rustc-env=AUVTRACK_SOURCES={}",
             &tree[..12.min(tree.len())]
         );
     }
+    // For the test that the recorded tree is these sources' (one list, not two).
+    println!(
+        "cargo:rustc-env=AUVTRACK_RUN_SOURCES={}",
+        RUN_SOURCES.join(" ")
+    );
     if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
         println!("cargo:rerun-if-changed={dir}/HEAD");
         println!("cargo:rerun-if-changed={dir}/refs/heads");
