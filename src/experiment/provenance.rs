@@ -53,3 +53,63 @@ pub fn checkpoint_maker() -> String {
     }
     v.to_string()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{checkpoint_maker, code_version};
+    use std::process::Command;
+
+    /// The sources' tree the build recorded is the one git computes for the work tree now (the
+    /// test binary is built from it), of the code a run executes (the trainer and the record
+    /// writers, not the report), and a checkpoint's maker names it but not the commit.
+    #[test]
+    fn the_recorded_sources_are_the_work_trees_git_tree() {
+        let index =
+            std::env::temp_dir().join(format!("auvtrack-test-{}.index", std::process::id()));
+        let git = |args: &[&str]| {
+            Command::new("git")
+                .args(args)
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .env("GIT_INDEX_FILE", &index)
+                .output()
+                .ok()
+                .filter(|o| o.status.success())
+                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        };
+        let sources: Vec<&str> = env!("AUVTRACK_RUN_SOURCES").split(' ').collect();
+        let tree =
+            git(&[&["add", "--"][..], &sources[..]].concat()).and_then(|_| git(&["write-tree"]));
+        let files = git(&["ls-files"]);
+        let _ = std::fs::remove_file(&index);
+        let (Some(tree), Some(files)) = (tree, files) else {
+            println!("not a git checkout: no sources tree to compare");
+            return;
+        };
+        let files: Vec<&str> = files.lines().collect();
+        for run_code in [
+            "core/src/train/training.rs",
+            "core/src/nn/small_gemm.rs",
+            "src/experiment/runner.rs",
+            "src/record/mod.rs",
+            "src/cli/experiment.rs",
+            "Cargo.lock",
+        ] {
+            assert!(
+                files.contains(&run_code),
+                "{run_code} is not in the run's sources"
+            );
+        }
+        assert!(
+            !files
+                .iter()
+                .any(|f| f.starts_with("src/report/") || f.starts_with("src/cli/bench/")),
+            "the report and the benchmarks are not a run's code: {files:?}"
+        );
+        assert!(!files.contains(&"src/cli/report.rs"));
+        let version = code_version();
+        assert_eq!(version["sources"], tree[..12]);
+        let maker: serde_json::Value = serde_json::from_str(&checkpoint_maker()).unwrap();
+        assert_eq!(maker["sources"], version["sources"]);
+        assert!(maker.get("git").is_none() && version.get("git").is_some());
+    }
+}
