@@ -1,14 +1,14 @@
 //! Records the git commit the binary is built from (`AUVTRACK_GIT`, `-dirty` when the sources
 //! differ from it), for each run's DONE, and the git tree of the sources a run executes
 //! (`AUVTRACK_SOURCES`, as built, committed or not), which names the code a checkpoint needs:
-//! a commit that changes only results, documents, the report or the benchmarks leaves it, and
-//! checkpoints, valid.
+//! a commit that changes only results, documents or the report leaves it, and checkpoints,
+//! valid.
 
 use std::process::Command;
 
-/// The sources a run executes, as git pathspecs: all of the code but the report and the
-/// benchmarks, which no run calls (`auvtrack run` trains, evaluates and writes records only).
-const RUN_SOURCES: [&str; 8] = [
+/// The sources a run executes, as git pathspecs: all of the code but the report, which no run
+/// calls (`auvtrack run` trains, evaluates and writes records; `auvtrack report` reads them).
+const RUN_SOURCES: [&str; 7] = [
     "src",
     "core",
     "Cargo.toml",
@@ -16,7 +16,6 @@ const RUN_SOURCES: [&str; 8] = [
     "build.rs",
     ":(exclude)src/report",
     ":(exclude)src/cli/report.rs",
-    ":(exclude)src/cli/bench",
 ];
 
 fn main() {

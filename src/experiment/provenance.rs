@@ -92,6 +92,8 @@ mod tests {
             "src/experiment/runner.rs",
             "src/record/mod.rs",
             "src/cli/experiment.rs",
+            // A run with a deadline estimates its speed with the benchmarks' measurement.
+            "src/cli/bench/measure.rs",
             "Cargo.lock",
         ] {
             assert!(
@@ -100,10 +102,8 @@ mod tests {
             );
         }
         assert!(
-            !files
-                .iter()
-                .any(|f| f.starts_with("src/report/") || f.starts_with("src/cli/bench/")),
-            "the report and the benchmarks are not a run's code: {files:?}"
+            !files.iter().any(|f| f.starts_with("src/report/")),
+            "the report is not a run's code: {files:?}"
         );
         assert!(!files.contains(&"src/cli/report.rs"));
         let version = code_version();
