@@ -77,11 +77,13 @@ smoke: build
 table3 table4: build
 	$(BIN) report $(RESULTS)/table2
 
-# Every committed study's tables and figures again from its run records, each with the report
-# settings its README gives (its reference, its late stage), sealed runs only (a sweep may be
-# writing beside them). On a machine with the records' CPU features the files come out as
-# committed (`git status results` shows nothing); table2-early-start is an old report kept as
-# it was (its README). A study without sealed runs yet is named and skipped.
+# Every study's tables and figures again from its run records, each with the report settings
+# its README gives (its reference, its late stage), sealed runs only (a sweep may be writing
+# beside them). From the committed records, on a machine with their CPU features, the files come
+# out as committed (`git status results` shows nothing); a run sealed since is new, and the
+# tables take it in. table2-early-start is an old report kept as it was (its README); the
+# studies not listed have no runs of their own. A study without sealed runs yet is named and
+# skipped.
 reports: build
 	@set -e; report() { d=$$1; shift; if ls $(RESULTS)/$$d/*/DONE > /dev/null 2>&1; then echo "report $$d $$*"; $(BIN) report $(RESULTS)/$$d --sealed "$$@" > /dev/null; else echo "$(RESULTS)/$$d: no records, skipped"; fi; }; \
 	report table2; \

@@ -85,10 +85,14 @@ fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler
     let dir = tempfile::tempdir().unwrap();
     let (paper, td3) = sweeps(dir.path());
 
-    // Alone, a study of one learner has no learners table.
+    // Alone, a study of one learner has no learners table, no learner column, and no paper
+    // figures: those are the paper's learner's.
     let out = report(&[&td3]);
     assert!(out.status.success(), "{}", common::stderr(&out));
     assert!(!td3.join("learners.csv").exists());
+    assert!(read_csv(&td3.join("runs.csv")).column("learner").is_err());
+    let table3 = std::fs::read_to_string(td3.join("table3.md")).unwrap();
+    assert!(!table3.contains("(paper)"), "{table3}");
 
     let out = report(&[&td3, Path::new("--with"), &paper]);
     assert!(out.status.success(), "{}", common::stderr(&out));
@@ -113,6 +117,25 @@ fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler
     };
     assert!(row("| DDPG | 0 |").contains("| -18.44 |"), "{table}");
     assert!(!row("| TD3 + uniform | 0 |").contains("-18.44"), "{table}");
+    let table3 = std::fs::read_to_string(pooled.join("table3.md")).unwrap();
+    assert!(table3.contains("| DDPG (paper) |"), "{table3}");
+    // The CSVs name each cell's learner, since the algorithm alone no longer tells them apart.
+    let csv = read_csv(&pooled.join("table2.csv"));
+    let cells: Vec<(String, String)> = strings(&csv, "learner")
+        .into_iter()
+        .zip(strings(&csv, "algorithm"))
+        .collect();
+    for cell in [
+        ("ddpg", "ddpg"),
+        ("td3", "ddpg"),
+        ("ddpg", "per-ddpg"),
+        ("td3", "per-ddpg"),
+    ] {
+        assert!(
+            cells.contains(&(cell.0.to_string(), cell.1.to_string())),
+            "{cell:?}: {csv}"
+        );
+    }
     // The report of the study's own directory is left as it was.
     assert!(!td3.join("learners.csv").exists());
 
@@ -121,20 +144,23 @@ fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler
     assert_eq!(runs.height(), 12, "{runs}");
     let ids = strings(&runs, "run");
     let score = |id: &str| numbers(&runs, "late_median")[ids.iter().position(|r| r == id).unwrap()];
-    let learner_of = |id: &str| -> bool {
+    // Each run's learner as runs.csv gives it, and as its directory does.
+    let learners = strings(&runs, "learner");
+    for (id, learner) in ids.iter().zip(&learners) {
         let in_td3 = td3.join(id).join("DONE").exists();
         assert!(
             in_td3 != paper.join(id).join("DONE").exists(),
             "{id} in both"
         );
-        in_td3
-    };
+        assert_eq!(learner, if in_td3 { "td3" } else { "ddpg" }, "{id}");
+    }
     let algorithms = strings(&runs, "algorithm");
-    let scores = |algorithm: &str, is_td3: bool| -> Vec<f64> {
+    let scores = |algorithm: &str, learner: &str| -> Vec<f64> {
         ids.iter()
             .zip(&algorithms)
-            .filter(|(id, a)| *a == algorithm && learner_of(id) == is_td3)
-            .map(|(id, _)| score(id))
+            .zip(&learners)
+            .filter(|((_, a), l)| *a == algorithm && *l == learner)
+            .map(|((id, _), _)| score(id))
             .collect()
     };
 
@@ -147,7 +173,7 @@ fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler
         numbers(&t, "p_better_ci_high"),
     );
     for (i, sampler) in samplers.iter().enumerate() {
-        let (a, b) = (scores(sampler, true), scores(sampler, false));
+        let (a, b) = (scores(sampler, "td3"), scores(sampler, "ddpg"));
         assert_eq!((a.len(), b.len()), (3, 3), "{sampler}");
         let want = mann_whitney(&a, &b);
         assert!(
@@ -183,7 +209,7 @@ fn a_run_in_both_directories_is_reported_once_and_a_missing_one_is_named() {
     let out = report(&[&td3, Path::new("--with"), &paper]);
     assert!(out.status.success(), "{}", common::stderr(&out));
     let err = common::stderr(&out);
-    assert!(err.contains("is also in"), "{err}");
+    assert!(err.contains("is in two directories"), "{err}");
     let runs = read_csv(&td3.join("subsets").join("with=paper").join("runs.csv"));
     assert_eq!(runs.height(), 12, "{runs}");
 

@@ -158,6 +158,15 @@ impl CellKey {
         self.td3
     }
 
+    /// The learner's name in a CSV: `td3`, or `ddpg` for the paper's.
+    pub fn learner_name(&self) -> &'static str {
+        if self.td3 {
+            Learner::Td3.name()
+        } else {
+            Learner::Ddpg.name()
+        }
+    }
+
     /// Whether the two cells' runs learn with the same learner (the paper's or TD3).
     pub fn same_learner(&self, other: &CellKey) -> bool {
         self.td3 == other.td3
@@ -295,6 +304,9 @@ pub struct CellColumns {
     p: bool,
     axes: Vec<String>,
     variants: bool,
+    /// The cells learn with both learners: the CSV names each cell's (the Markdown's
+    /// algorithm label does already, `TD3 + PER`).
+    learners: bool,
 }
 
 impl CellColumns {
@@ -306,6 +318,7 @@ impl CellColumns {
             p: true,
             axes,
             variants,
+            learners: keys.iter().any(|k| !k.same_learner(keys[0])),
         }
     }
 
@@ -314,8 +327,11 @@ impl CellColumns {
         Self { p: false, ..self }
     }
 
-    fn names(&self, variant: bool) -> Vec<String> {
+    fn names(&self, variant: bool, learner: bool) -> Vec<String> {
         let mut h: Vec<String> = Vec::new();
+        if learner {
+            h.push("learner".into());
+        }
         if self.algorithm {
             h.push("algorithm".into());
         }
@@ -331,16 +347,20 @@ impl CellColumns {
 
     /// Headers of the Markdown and LaTeX table.
     pub fn headers(&self) -> Vec<String> {
-        self.names(self.variants)
+        self.names(self.variants, false)
     }
 
-    /// Headers of the CSV (the variant column always, so that every CSV has the same shape).
+    /// Headers of the CSV (the variant column always, so that every CSV has the same shape;
+    /// the learner where the cells have both).
     pub fn csv_headers(&self) -> Vec<String> {
-        self.names(true)
+        self.names(true, self.learners)
     }
 
     fn values(&self, key: &CellKey, p: f64, label: bool, variant: bool) -> Vec<String> {
         let mut v: Vec<String> = Vec::new();
+        if !label && self.learners {
+            v.push(key.learner_name().to_string());
+        }
         if self.algorithm {
             v.push(if label {
                 key.algorithm_label()

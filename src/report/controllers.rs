@@ -87,6 +87,8 @@ pub(super) struct Group {
     pub(super) label: String,
     /// The cell's algorithm (None for the PD).
     pub(super) algorithm: Option<Algorithm>,
+    /// The cell's runs learn with TD3 (the paper's figures are not theirs).
+    pub(super) td3: bool,
     /// One evaluation per seed.
     pub(super) seeds: Vec<Evaluated>,
 }
@@ -123,6 +125,7 @@ pub(super) fn evaluated(runs: &[RunInfo], train_p: f64, eval_p: f64) -> anyhow::
             out.push(Group {
                 label: key.label(),
                 algorithm: Some(key.algorithm()),
+                td3: key.learns_with_td3(),
                 seeds,
             });
         }
@@ -173,14 +176,16 @@ pub(super) fn pd_group(cfg: &Config, p: f64, groups: &[Group]) -> anyhow::Result
     Ok(Group {
         label: format!("PD (Kp {}, Kd {})", cfg.eval.pd.kp, cfg.eval.pd.kd),
         algorithm: None,
+        td3: false,
         seeds: evals,
     })
 }
 
-/// The algorithms of `groups` that the paper ran, once each, for its rows.
+/// The algorithms that the paper ran of the groups of its own learner, once each, for its
+/// rows (none for TD3's: the paper's figures are its learner's).
 pub(super) fn paper_algorithms(groups: &[Group]) -> Vec<Algorithm> {
     Algorithm::PAPER
         .into_iter()
-        .filter(|a| groups.iter().any(|g| g.algorithm == Some(*a)))
+        .filter(|a| groups.iter().any(|g| g.algorithm == Some(*a) && !g.td3))
         .collect()
 }

@@ -220,20 +220,26 @@ fn damaged_runs(runs: &[RunInfo]) -> Vec<String> {
 }
 
 /// The runs of every directory of `dirs`, in that order, each run once: a run id found again
-/// in a later directory (a copied record) is the same config and seed, so the first is kept
-/// and the repeat named on stderr.
+/// in a later directory (a copied record) is the same config and seed, so one copy is kept,
+/// the first sealed one (else the first), and the other named on stderr.
 fn discover_all(dirs: &[&Path]) -> anyhow::Result<Vec<RunInfo>> {
     let mut runs: Vec<RunInfo> = Vec::new();
     for dir in dirs {
         for r in discover(dir)? {
-            match runs.iter().find(|k| k.id == r.id) {
-                Some(kept) => eprintln!(
-                    "warning: run {} is also in {}: the one in {} is reported",
-                    r.dir.display(),
-                    kept.dir.parent().unwrap_or(Path::new("")).display(),
-                    kept.dir.parent().unwrap_or(Path::new("")).display()
-                ),
-                None => runs.push(r),
+            let Some(kept) = runs.iter_mut().find(|k| k.id == r.id) else {
+                runs.push(r);
+                continue;
+            };
+            let keep_new = !kept.state.is_sealed() && r.state.is_sealed();
+            let (used, left) = if keep_new { (&r, &*kept) } else { (&*kept, &r) };
+            eprintln!(
+                "warning: run {} is in two directories: {} is reported, {} left out",
+                r.id,
+                used.dir.display(),
+                left.dir.display()
+            );
+            if keep_new {
+                *kept = r;
             }
         }
     }

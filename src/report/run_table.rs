@@ -8,6 +8,7 @@ use polars::prelude::*;
 use super::cells::Setting;
 use super::metrics::{MetricSettings, RunMetrics};
 use super::runs::RunInfo;
+use crate::agent::Learner;
 use crate::experiment::RunState;
 
 /// Writes `runs.csv` and `runs.parquet` into `experiment_dir`.
@@ -27,7 +28,7 @@ pub fn write(
     Ok(())
 }
 
-/// The table: `run, variant, <grid axes>, algorithm, p, seed, episodes, state, reason,
+/// The table: `run, variant, <grid axes>, [learner, where both], algorithm, p, seed, episodes, state, reason,
 /// average_reward, reward_variance, late_median, late_trailing_min, late_collapse,
 /// episodes_to_threshold, episodes_to_threshold_raw`.
 pub fn frame(
@@ -64,6 +65,20 @@ pub fn frame(
                     .find(|(k, _)| k == axis)
                     .map(|(_, v)| v.to_string())
             }),
+        ));
+    }
+    // Where the runs learn with both learners (a report `--with` another directory), which.
+    let learner = |r: &RunInfo| {
+        if Learner::is_td3(&cfg(r).agent) {
+            Learner::Td3
+        } else {
+            Learner::Ddpg
+        }
+    };
+    if runs.iter().any(|r| learner(r) != learner(runs[0])) {
+        columns.push(Column::new(
+            "learner".into(),
+            text(&|r| Some(learner(r).name().to_string())),
         ));
     }
     columns.extend([
