@@ -85,7 +85,7 @@ table3 table4: build
 # studies not listed have no runs of their own. A study without sealed runs yet is named and
 # skipped.
 reports: build
-	@set -e; report() { d=$$1; shift; if ls $(RESULTS)/$$d/*/DONE > /dev/null 2>&1; then echo "report $$d $$*"; $(BIN) report $(RESULTS)/$$d --sealed "$$@" > /dev/null; else echo "$(RESULTS)/$$d: no records, skipped"; fi; }; \
+	@set -e; report() { d=$$1; shift; if ls $(RESULTS)/$$d/*/DONE $(RESULTS)/$$d/*/FAILED 2> /dev/null | grep -q .; then echo "report $$d $$*"; $(BIN) report $(RESULTS)/$$d --sealed "$$@" > /dev/null; else echo "$(RESULTS)/$$d: no records, skipped"; fi; }; \
 	report table2; \
 	report table2 $(foreach s,0 1 2 3 4 5 6 7 8 9,--only seed=$(s)); \
 	report ablation-alpha --set report.reference=variant=linear-1000; \
