@@ -9,7 +9,7 @@ use clap::Args;
 use super::experiment::Filters;
 use super::UsageError;
 use crate::config::{parse_setting, set_in};
-use crate::report::runs::RunInfo;
+use crate::report::runs::{experiment_name, RunInfo};
 use crate::report::{report, ReportConfig};
 
 /// Arguments of `auvtrack report`.
@@ -88,13 +88,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let with = args.with.iter().map(|d| {
-        let name = d
-            .file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("experiment");
-        format!("with={name}")
-    });
+    let with = (args.with.iter()).map(|d| format!("with={}", experiment_name(d)));
     let subset: Vec<String> = with.chain(args.only.iter().cloned()).collect();
     let out = if subset.is_empty() {
         args.dir.clone()

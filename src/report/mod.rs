@@ -279,15 +279,9 @@ pub fn report(
     let metrics = run_metrics(&runs, cfg.metrics())?;
     run_table::write(out, &runs, &metrics, cfg.metrics())?;
     let cells = table2::table2_cells(&runs, &metrics, cfg);
-    let dir_name = |d: &Path| {
-        d.file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("experiment")
-            .to_string()
-    };
-    let mut name = dir_name(experiment_dir);
+    let mut name = runs::experiment_name(experiment_dir).to_string();
     if !others.is_empty() {
-        let others: Vec<String> = others.iter().map(|d| dir_name(d)).collect();
+        let others: Vec<&str> = others.iter().map(|d| runs::experiment_name(d)).collect();
         name = format!("{name} with {}", others.join(", "));
     }
     let name = name.as_str();

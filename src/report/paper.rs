@@ -1,6 +1,13 @@
 //! The paper's own numbers (Shi et al. 2022, Tables 2-4), shown beside ours.
 
+use super::cells::CellKey;
 use crate::replay::Algorithm;
+
+/// Table 2's figures for the cell `key` at `p`: the paper's own learner's cells only (a TD3
+/// cell has none, whatever its sampler).
+pub fn table2_of(key: &CellKey, p: f64) -> Option<(f64, f64, f64)> {
+    table2(key.algorithm(), p).filter(|_| !key.learns_with_td3())
+}
 
 /// Table 2: (average reward, reward variance, episodes to -40) per algorithm and p (None
 /// where the paper has no such cell).

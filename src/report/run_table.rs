@@ -5,10 +5,9 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use super::cells::Setting;
+use super::cells::{CellKey, Setting};
 use super::metrics::{MetricSettings, RunMetrics};
 use super::runs::RunInfo;
-use crate::agent::Learner;
 use crate::experiment::RunState;
 
 /// Writes `runs.csv` and `runs.parquet` into `experiment_dir`.
@@ -68,17 +67,11 @@ pub fn frame(
         ));
     }
     // Where the runs learn with both learners (a report `--with` another directory), which.
-    let learner = |r: &RunInfo| {
-        if Learner::is_td3(&cfg(r).agent) {
-            Learner::Td3
-        } else {
-            Learner::Ddpg
-        }
-    };
+    let learner = |r: &RunInfo| CellKey::of(r).map(|k| k.learner_name());
     if runs.iter().any(|r| learner(r) != learner(runs[0])) {
         columns.push(Column::new(
             "learner".into(),
-            text(&|r| Some(learner(r).name().to_string())),
+            text(&|r| learner(r).map(str::to_string)),
         ));
     }
     columns.extend([

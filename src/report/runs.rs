@@ -27,6 +27,13 @@ pub struct RunInfo {
     pub cell: Vec<(String, serde_json::Value)>,
 }
 
+/// An experiment's name as its directory gives it (`results/table2` -> `table2`).
+pub fn experiment_name(dir: &Path) -> &str {
+    dir.file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("experiment")
+}
+
 /// Every run directory under `experiment_dir`, sorted by id.
 pub fn discover(experiment_dir: &Path) -> anyhow::Result<Vec<RunInfo>> {
     let entries = std::fs::read_dir(experiment_dir)

@@ -90,7 +90,7 @@ impl Cell {
     /// The paper's (average reward, reward variance, episodes) of this cell, if it has one (a
     /// TD3 cell has none: the paper's figures are its own learner's).
     fn paper(&self) -> Option<(f64, f64, f64)> {
-        paper::table2(self.algorithm, self.p).filter(|_| !self.key.learns_with_td3())
+        paper::table2_of(&self.key, self.p)
     }
 }
 

@@ -108,10 +108,8 @@ pub(super) fn verdicts(
                         .collect()
                 };
                 let better = Improvement::of(&values(a), &values(o), cfg, rng);
-                // The paper's figures are its own learner's: none beside a TD3 cell.
-                let paper = crate::report::paper::table2(Algorithm::Aerdpg, a.p)
-                    .filter(|_| !a.key.learns_with_td3())
-                    .zip(crate::report::paper::table2(o.key.algorithm(), a.p))
+                let paper = crate::report::paper::table2_of(&a.key, a.p)
+                    .zip(crate::report::paper::table2_of(&o.key, a.p))
                     .map(|(pa, po)| claim.paper(pa, po));
                 let claimed = Claimed {
                     aerdpg: a,
