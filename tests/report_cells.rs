@@ -20,16 +20,8 @@ fn cells() -> String {
         algorithms: &["ddpg"],
         p: &[0.0],
         grid: "\"agent.tau\" = [0.01, 0.05]\n",
-        steps: 50,
-        width: 16,
-        batch: 16,
-        capacity: 500,
-        episodes: 16,
-        trajectory_every: Some(0),
-        eval_episodes: 2,
-        eval_p: &[0.0],
         tail: "[[variant]]\nname = \"plain\"\n[[variant]]\nname = \"noisy\"\n\"agent.exploration_std\" = 0.3\n",
-        ..Tiny::default()
+        ..Tiny::report_sized()
     }.toml()
 }
 

@@ -19,16 +19,8 @@ fn spec(name: &'static str, agent: &'static str) -> String {
         seeds: 3,
         algorithms: &["ddpg", "per-ddpg"],
         p: &[0.0],
-        steps: 50,
-        width: 16,
-        batch: 16,
-        capacity: 500,
-        episodes: 16,
-        trajectory_every: Some(0),
-        eval_episodes: 2,
-        eval_p: &[0.0],
         agent,
-        ..Tiny::default()
+        ..Tiny::report_sized()
     }
     .toml()
 }

@@ -66,6 +66,23 @@ impl Default for Tiny {
 }
 
 impl Tiny {
+    /// The sizes of the report tests, whose sweeps need many runs but little learning: 50
+    /// steps, width 16, batch 16, 500 transitions, 16 episodes, no trajectories, 2
+    /// evaluation episodes at p = 0.
+    pub fn report_sized() -> Self {
+        Self {
+            steps: 50,
+            width: 16,
+            batch: 16,
+            capacity: 500,
+            episodes: 16,
+            trajectory_every: Some(0),
+            eval_episodes: 2,
+            eval_p: &[0.0],
+            ..Self::default()
+        }
+    }
+
     /// The spec's text.
     pub fn toml(&self) -> String {
         let w = self.width;
