@@ -12,11 +12,11 @@ use common::read_csv;
 use common::tiny::Tiny;
 use polars::prelude::*;
 
-/// Uniform and PER replay at p = 0, 3 seeds, with the paper's learner or TD3's.
-fn spec(name: &'static str, agent: &'static str) -> String {
+/// Uniform and PER replay at p = 0, `seeds` seeds, with the paper's learner or TD3's.
+fn spec(name: &'static str, agent: &'static str, seeds: usize) -> String {
     Tiny {
         name,
-        seeds: 3,
+        seeds,
         algorithms: &["ddpg", "per-ddpg"],
         p: &[0.0],
         agent,
@@ -25,12 +25,17 @@ fn spec(name: &'static str, agent: &'static str) -> String {
     .toml()
 }
 
-/// Both sweeps into one results directory: (paper, td3).
+/// Both sweeps, 3 seeds each, into one results directory: (paper, td3).
 fn sweeps(dir: &Path) -> (PathBuf, PathBuf) {
+    sweeps_of(dir, 3)
+}
+
+/// Both sweeps with `seeds` seeds each.
+fn sweeps_of(dir: &Path, seeds: usize) -> (PathBuf, PathBuf) {
     let results = dir.join("results");
     for (name, agent) in [("paper", ""), ("td3", "learner = \"td3\"\n")] {
         let spec_path = dir.join(format!("{name}.toml"));
-        std::fs::write(&spec_path, spec(name, agent)).unwrap();
+        std::fs::write(&spec_path, spec(name, agent, seeds)).unwrap();
         common::run_ok(&spec_path, &results, "2");
     }
     (results.join("paper"), results.join("td3"))
@@ -181,6 +186,49 @@ fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler
     assert!(md.contains("| TD3 + PER against PER DDPG |"), "{md}");
     // Three runs a side decide nothing, and the table says so.
     assert!(md.contains("too few runs"), "{md}");
+}
+
+#[test]
+fn a_cell_reads_the_same_beside_another_study_as_in_its_own_report() {
+    let dir = tempfile::tempdir().unwrap();
+    // Six runs a cell: with three, a bootstrap of the mean has ten distinct values and its
+    // 2.5 % and 97.5 % points are nearly the same whatever the draws.
+    let (paper, td3) = sweeps_of(dir.path(), 6);
+    for study in [&paper, &td3] {
+        let out = report(&[study]);
+        assert!(out.status.success(), "{}", common::stderr(&out));
+    }
+    let out = report(&[&td3, Path::new("--with"), &paper]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let pooled = td3.join("subsets").join("with=paper");
+    // Every interval of every cell, bound for bound, whichever study's cells the pooled report
+    // draws first: a cell's resamples depend on its own runs only.
+    for (study, learner) in [(&paper, "ddpg"), (&td3, "td3")] {
+        for table in ["table2.csv", "statistics.csv"] {
+            let alone = read_csv(&study.join(table));
+            let beside = read_csv(&pooled.join(table));
+            let cell = |df: &DataFrame, i: usize| {
+                (
+                    strings(df, "algorithm")[i].clone(),
+                    strings(df, "p")[i].clone(),
+                )
+            };
+            let learners = strings(&beside, "learner");
+            for i in 0..alone.height() {
+                let j = (0..beside.height())
+                    .find(|&j| learners[j] == learner && cell(&beside, j) == cell(&alone, i))
+                    .unwrap_or_else(|| panic!("{table}: {learner} {:?} missing", cell(&alone, i)));
+                for name in alone.get_column_names() {
+                    assert_eq!(
+                        strings(&alone, name)[i],
+                        strings(&beside, name)[j],
+                        "{table}, {learner} {:?}, {name}",
+                        cell(&alone, i)
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[test]

@@ -9,7 +9,6 @@ use super::stats::{
 };
 use super::table::{pretty, raw, Columns};
 use super::ReportConfig;
-use crate::rng::RunRng;
 
 /// Fewest runs on each side for a verdict: below it the bootstrap interval of a probability
 /// of improvement is too coarse to decide anything (one run against one gives 0 or 1 exactly).
@@ -36,8 +35,9 @@ pub struct Improvement {
 impl Improvement {
     /// The probability of improvement of `a` over `b` with its interval from independent
     /// resamples of each side.
-    pub fn of(a: &[f64], b: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
-        let resamples = bootstrap(&[a, b], cfg.resamples(Resamples::Table), rng, |s| {
+    pub fn of(a: &[f64], b: &[f64], cfg: &ReportConfig) -> Self {
+        let reps = cfg.resamples(Resamples::Table);
+        let resamples = bootstrap(&[a, b], reps, cfg.bootstrap_seed, |s| {
             probability_of_improvement(&s[0], &s[1])
         });
         Self::new(
@@ -50,9 +50,10 @@ impl Improvement {
 
     /// The probability averaged over strata (`(a, b)` pairs: the values of p), with its
     /// stratified-bootstrap interval.
-    pub fn across(strata: &[(Vec<f64>, Vec<f64>)], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
+    pub fn across(strata: &[(Vec<f64>, Vec<f64>)], cfg: &ReportConfig) -> Self {
         let samples: Vec<&[f64]> = strata.iter().flat_map(|(x, y)| [&x[..], &y[..]]).collect();
-        let resamples = bootstrap(&samples, cfg.resamples(Resamples::Table), rng, |s| {
+        let reps = cfg.resamples(Resamples::Table);
+        let resamples = bootstrap(&samples, reps, cfg.bootstrap_seed, |s| {
             average_probability_of_improvement(pairs(s))
         });
         let sizes = strata.iter().map(|(x, y)| (x.len(), y.len())).collect();
@@ -391,20 +392,19 @@ mod tests {
 
     #[test]
     fn a_decided_comparison_can_fall_family_wise() {
-        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(3);
         let c = cfg();
         // Clearly apart: decided alone and in a family of six.
         let high: Vec<f64> = (0..10).map(|i| 10.0 + i as f64).collect();
         let low: Vec<f64> = (0..10).map(|i| i as f64).collect();
-        let clear = Improvement::of(&high, &low, &c, &mut rng);
+        let clear = Improvement::of(&high, &low, &c);
         // Overlapping by a little: P = 0.79, decided alone at 95 % but with a p-value
         // that Holm's step-down over six comparisons does not keep.
         let a: Vec<f64> = (0..10).map(|i| i as f64 + 3.0).collect();
         let b: Vec<f64> = (0..10).map(|i| i as f64 - 0.5).collect();
-        let near = Improvement::of(&a, &b, &c, &mut rng);
+        let near = Improvement::of(&a, &b, &c);
         assert_eq!(near.verdict(), Verdict::Better, "{near:?}");
         assert!(near.p_value < 0.05 && 6.0 * near.p_value > 0.05, "{near:?}");
-        let same = Improvement::of(&a, &a, &c, &mut rng);
+        let same = Improvement::of(&a, &a, &c);
         let family = [&clear, &near, &same, &same, &same, &same];
         let words = Words {
             better: "better",
@@ -433,12 +433,11 @@ mod tests {
 
     #[test]
     fn too_few_runs_are_not_counted_in_the_family() {
-        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(4);
         let c = cfg();
         let high: Vec<f64> = (0..10).map(|i| 10.0 + i as f64).collect();
         let low: Vec<f64> = (0..10).map(|i| i as f64).collect();
-        let clear = Improvement::of(&high, &low, &c, &mut rng);
-        let few = Improvement::of(&high[..2], &low[..2], &c, &mut rng);
+        let clear = Improvement::of(&high, &low, &c);
+        let few = Improvement::of(&high[..2], &low[..2], &c);
         assert_eq!(few.verdict(), Verdict::TooFewRuns);
         let words = Words {
             better: "b",

@@ -268,8 +268,7 @@ mod tests {
     fn large_effect_reads_each_side_of_0_75() {
         use crate::report::stats::{bootstrap, percentile_interval, probability_of_improvement};
         let ci = |x: &[f64], y: &[f64]| {
-            let mut rng: crate::rng::RunRng = rand::SeedableRng::seed_from_u64(1);
-            let p = bootstrap(&[x, y], 4000, &mut rng, |s| {
+            let p = bootstrap(&[x, y], 4000, 1, |s| {
                 probability_of_improvement(&s[0], &s[1])
             });
             percentile_interval(&p, 0.95)

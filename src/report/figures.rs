@@ -12,7 +12,6 @@ use super::stats::{bootstrap_ci, iqm, mean, Resamples};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
-use crate::rng::RunRng;
 
 /// One line of a panel: label, colour, and per-episode (mean, lo, hi).
 pub struct Band {
@@ -77,13 +76,13 @@ pub fn smooth(v: &[f64], w: usize) -> Vec<f64> {
 
 /// Per-episode IQM and its bootstrap interval across the seeds' curves (rliable's
 /// sample-efficiency curves): one diverging seed would otherwise carry a mean off the scale.
-pub fn band(curves: &[Vec<f64>], cfg: &ReportConfig, rng: &mut RunRng) -> Vec<(f64, f64, f64)> {
+pub fn band(curves: &[Vec<f64>], cfg: &ReportConfig) -> Vec<(f64, f64, f64)> {
     let len = curves.iter().map(Vec::len).min().unwrap_or(0);
     let reps = cfg.resamples(Resamples::Band);
     (0..len)
         .map(|e| {
             let at: Vec<f64> = curves.iter().map(|c| c[e]).collect();
-            let (lo, hi) = bootstrap_ci(&at, iqm, reps, cfg.confidence, rng);
+            let (lo, hi) = bootstrap_ci(&at, iqm, reps, cfg.confidence, cfg.bootstrap_seed);
             (iqm(&at), lo, hi)
         })
         .collect()
@@ -302,7 +301,6 @@ pub fn learning_curves(
         .collect();
     ps.sort_by(f64::total_cmp);
     ps.dedup();
-    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let mut panels = Vec::new();
     for p in ps {
         let mut bands = Vec::new();
@@ -323,7 +321,7 @@ pub fn learning_curves(
                 } else {
                     palette(i)
                 },
-                points: band(&seeds, cfg, &mut rng),
+                points: band(&seeds, cfg),
             });
         }
         panels.push(Panel {
@@ -356,7 +354,6 @@ pub fn learning_curves(
 mod tests {
     use super::{band, tick};
     use crate::report::ReportConfig;
-    use crate::rng::RunRng;
 
     #[test]
     fn a_diverging_seed_does_not_carry_the_learning_curve_off_the_scale() {
@@ -367,8 +364,7 @@ mod tests {
             vec![-34.0, -34.0],
             vec![-36.0, -1e6],
         ];
-        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(0);
-        let points = band(&curves, &ReportConfig::default(), &mut rng);
+        let points = band(&curves, &ReportConfig::default());
         assert_eq!(points[0].0, -33.0);
         assert_eq!(points[1].0, -33.0);
         for (centre, lo, hi) in points {

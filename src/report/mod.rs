@@ -35,7 +35,8 @@ use runs::{discover, scan_episodes, RunInfo};
 pub struct ReportConfig {
     /// Bootstrap resamples per interval of a table (fewer for some: [`stats::Resamples`]).
     pub bootstrap_reps: usize,
-    /// Seed of the bootstrap.
+    /// Seed of the bootstrap: with the values an interval resamples, it keys that interval's
+    /// resampling stream ([`stats::bootstrap`]).
     pub bootstrap_seed: u64,
     /// Confidence of the intervals.
     pub confidence: f64,

@@ -1,7 +1,8 @@
 //! Across-seed statistics as rliable computes them: the interquartile mean and percentile
 //! intervals from a (stratified) bootstrap over runs.
 
-use rand::RngExt;
+use rand::{RngExt, SeedableRng};
+use sha2::{Digest, Sha256};
 
 use crate::rng::RunRng;
 
@@ -28,9 +29,7 @@ pub const TABLE_RESAMPLES: usize = 10_000;
 /// threshold). Each resample rebuilds a Kaplan-Meier estimate, and the median takes few
 /// distinct values (episodes of the cell's own runs), each drawn by far more than 1 in 2000
 /// resamples: the 2.5 and 97.5 % points fall inside runs of ties (in every committed report
-/// the interpolated bounds are the nearest-rank ones). The cap was set with the statistic and
-/// is kept so that the committed intervals, and those drawn after them from the same stream,
-/// stay as they were drawn.
+/// the interpolated bounds are the nearest-rank ones), and more would only cost run time.
 pub const KM_MEDIAN_RESAMPLES: usize = 2_000;
 
 /// At most this many resamples per point of a figure's band (a learning curve has one per
@@ -61,21 +60,50 @@ impl Resamples {
     }
 }
 
+/// A value the bootstrap resamples, written into the key of its resampling stream.
+pub trait Resampled: Copy {
+    /// Feeds the value's exact bits to the key.
+    fn key(&self, key: &mut Sha256);
+}
+
+impl Resampled for f64 {
+    fn key(&self, key: &mut Sha256) {
+        key.update(self.to_bits().to_le_bytes());
+    }
+}
+
+/// The stream that resamples `samples`: ChaCha8 keyed by SHA-256 of the report's
+/// `bootstrap_seed` and of every sample's length and values, in order. An interval thus
+/// depends only on the runs it is of -- not on which other cells the report holds, nor on
+/// what it drew before -- so a cell reads the same in every report that holds it, and adding
+/// runs to one cell leaves the others' intervals as they were.
+fn resampling_stream<T: Resampled>(seed: u64, samples: &[&[T]]) -> RunRng {
+    let mut key = Sha256::new();
+    key.update(seed.to_le_bytes());
+    for s in samples {
+        key.update((s.len() as u64).to_le_bytes());
+        s.iter().for_each(|v| v.key(&mut key));
+    }
+    RunRng::from_seed(key.finalize().into())
+}
+
 /// The one bootstrap of the report: `reps` times, every sample of `samples` drawn again with
-/// replacement on its own (the first sample first, element by element), and `statistic` of
-/// the resampled samples, in the order drawn. The scheme is the list: one sample `&[v]`; two
-/// independent samples `&[x, y]` (rliable's stratified bootstrap, the strata being two
-/// algorithms' runs); strata of pairs `&[x1, y1, x2, y2, ...]` (see [`pairs`]). Empty if
-/// there is no sample or any sample is empty.
-pub fn bootstrap<T: Copy, R>(
+/// replacement on its own (the first sample first, element by element) from the stream keyed
+/// by `seed` and the samples ([`resampling_stream`]), and `statistic` of the resampled
+/// samples, in the order drawn. The scheme is the list: one sample `&[v]`; two independent
+/// samples `&[x, y]` (rliable's stratified bootstrap, the strata being two algorithms' runs);
+/// strata of pairs `&[x1, y1, x2, y2, ...]` (see [`pairs`]). Empty if there is no sample or
+/// any sample is empty.
+pub fn bootstrap<T: Resampled, R>(
     samples: &[&[T]],
     reps: usize,
-    rng: &mut RunRng,
+    seed: u64,
     mut statistic: impl FnMut(&[Vec<T>]) -> R,
 ) -> Vec<R> {
     if samples.is_empty() || samples.iter().any(|s| s.is_empty()) {
         return Vec::new();
     }
+    let mut rng = resampling_stream(seed, samples);
     let mut resample: Vec<Vec<T>> = samples.iter().map(|s| s.to_vec()).collect();
     (0..reps)
         .map(|_| {
@@ -97,15 +125,16 @@ pub fn pairs<S: AsRef<[f64]>>(samples: &[S]) -> impl Iterator<Item = (&[f64], &[
 }
 
 /// The percentile interval at `confidence` of `statistic` of one sample `v`, from `reps`
-/// resamples of it ([`bootstrap`], [`percentile_interval`]). NaN bounds for an empty sample.
+/// resamples of it drawn with `seed` ([`bootstrap`], [`percentile_interval`]). NaN bounds for
+/// an empty sample.
 pub fn bootstrap_ci(
     v: &[f64],
     statistic: fn(&[f64]) -> f64,
     reps: usize,
     confidence: f64,
-    rng: &mut RunRng,
+    seed: u64,
 ) -> (f64, f64) {
-    let stats = bootstrap(&[v], reps, rng, |s| statistic(&s[0]));
+    let stats = bootstrap(&[v], reps, seed, |s| statistic(&s[0]));
     percentile_interval(&stats, confidence)
 }
 
@@ -192,8 +221,8 @@ mod tests {
     use rand_distr::{Distribution, Exp};
 
     /// The interval of P(X > Y), each side resampled on its own.
-    fn poi_ci(x: &[f64], y: &[f64], reps: usize, confidence: f64, rng: &mut RunRng) -> (f64, f64) {
-        let p = bootstrap(&[x, y], reps, rng, |s| {
+    fn poi_ci(x: &[f64], y: &[f64], reps: usize, confidence: f64, seed: u64) -> (f64, f64) {
+        let p = bootstrap(&[x, y], reps, seed, |s| {
             probability_of_improvement(&s[0], &s[1])
         });
         percentile_interval(&p, confidence)
@@ -204,10 +233,10 @@ mod tests {
         strata: &[(&[f64], &[f64])],
         reps: usize,
         confidence: f64,
-        rng: &mut RunRng,
+        seed: u64,
     ) -> (f64, f64) {
         let samples: Vec<&[f64]> = strata.iter().flat_map(|&(x, y)| [x, y]).collect();
-        let p = bootstrap(&samples, reps, rng, |s| {
+        let p = bootstrap(&samples, reps, seed, |s| {
             average_probability_of_improvement(pairs(s))
         });
         percentile_interval(&p, confidence)
@@ -269,8 +298,7 @@ mod tests {
     #[test]
     fn the_bootstrap_resamples_each_sample_on_its_own_reproducibly() {
         let (x, y) = ([1.0, 2.0, 3.0], [10.0, 20.0]);
-        let mut rng = RunRng::seed_from_u64(7);
-        let draws = bootstrap(&[&x[..], &y[..]], 200, &mut rng, |s| s.to_vec());
+        let draws = bootstrap(&[&x[..], &y[..]], 200, 7, |s| s.to_vec());
         assert_eq!(draws.len(), 200);
         for d in &draws {
             assert_eq!((d[0].len(), d[1].len()), (3, 2));
@@ -278,20 +306,40 @@ mod tests {
         }
         // With replacement: some resample repeats a value.
         assert!(draws.iter().any(|d| d[0][0] == d[0][1]));
-        // The same seed draws the same resamples; a resample per element, sample by sample.
-        let again = bootstrap(&[&x[..], &y[..]], 200, &mut RunRng::seed_from_u64(7), |s| {
-            s.to_vec()
-        });
-        assert_eq!(draws, again);
-        let mut by_hand = RunRng::seed_from_u64(7);
+        // The same seed and samples draw the same resamples; a resample per element, sample by
+        // sample, from the stream keyed by both.
+        assert_eq!(draws, bootstrap(&[&x[..], &y[..]], 200, 7, |s| s.to_vec()));
+        let mut by_hand = resampling_stream(7, &[&x[..], &y[..]]);
         let mut first: Vec<f64> = (0..3).map(|_| x[by_hand.random_range(0..3)]).collect();
         first.extend((0..2).map(|_| y[by_hand.random_range(0..2)]));
         assert_eq!([draws[0][0].clone(), draws[0][1].clone()].concat(), first);
         // Nothing to resample: no statistic.
         let empty: [f64; 0] = [];
-        assert!(bootstrap(&[&x[..], &empty[..]], 10, &mut rng, |_| 0.0).is_empty());
-        assert!(bootstrap::<f64, f64>(&[], 10, &mut rng, |_| 0.0).is_empty());
-        assert!(bootstrap_ci(&empty, mean, 10, 0.95, &mut rng).0.is_nan());
+        assert!(bootstrap(&[&x[..], &empty[..]], 10, 7, |_| 0.0).is_empty());
+        assert!(bootstrap::<f64, f64>(&[], 10, 7, |_| 0.0).is_empty());
+        assert!(bootstrap_ci(&empty, mean, 10, 0.95, 7).0.is_nan());
+    }
+
+    #[test]
+    fn the_resampling_stream_is_keyed_by_the_seed_and_every_value_and_boundary() {
+        let first = |seed: u64, samples: &[&[f64]]| -> Vec<u64> {
+            let mut rng = resampling_stream(seed, samples);
+            (0..4).map(|_| rng.random()).collect()
+        };
+        let (x, y) = ([1.0, 2.0, 3.0], [10.0, 20.0]);
+        let base = first(0, &[&x, &y]);
+        assert_eq!(base, first(0, &[&x, &y]));
+        assert_ne!(base, first(1, &[&x, &y]), "the report's seed");
+        assert_ne!(base, first(0, &[&x, &[10.0, 20.5]]), "a value");
+        assert_ne!(base, first(0, &[&y, &x]), "the order of the samples");
+        // The same values split differently between the samples: lengths are in the key.
+        assert_ne!(
+            base,
+            first(0, &[&[1.0, 2.0], &[3.0, 10.0, 20.0]]),
+            "a boundary"
+        );
+        // Bits, not values: -0 and 0 compare equal but are different runs' scores.
+        assert_ne!(first(0, &[&[0.0]]), first(0, &[&[-0.0]]));
     }
 
     #[test]
@@ -322,7 +370,7 @@ mod tests {
             .filter(|_| {
                 let a: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
                 let b: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
-                let (lo, hi) = poi_ci(&a, &b, 1000, 0.95, &mut rng);
+                let (lo, hi) = poi_ci(&a, &b, 1000, 0.95, 0);
                 lo <= 0.5 && 0.5 <= hi
             })
             .count();
@@ -333,7 +381,7 @@ mod tests {
         let above: Vec<f64> = y.iter().map(|v| v + 100.0).collect();
         assert_eq!(probability_of_improvement(&above, &y), 1.0);
         assert_eq!(probability_of_improvement(&y, &above), 0.0);
-        assert_eq!(poi_ci(&above, &y, 500, 0.95, &mut rng), (1.0, 1.0));
+        assert_eq!(poi_ci(&above, &y, 500, 0.95, 0), (1.0, 1.0));
         // A hand count: x = [1, 2, 3], y = [2, 2]: wins 0 + 1 + 2, ties 2 * 0.5... over 6.
         assert_eq!(
             probability_of_improvement(&[1.0, 2.0, 3.0], &[2.0, 2.0]),
@@ -360,14 +408,13 @@ mod tests {
         let mut rng = RunRng::seed_from_u64(5);
         // Every resample of a stratum where X is always ahead keeps it ahead.
         let ahead: Vec<(&[f64], &[f64])> = vec![(&high, &low), (&high, &low)];
-        assert_eq!(strata_ci(&ahead, 300, 0.95, &mut rng), (1.0, 1.0));
+        assert_eq!(strata_ci(&ahead, 300, 0.95, 0), (1.0, 1.0));
         // One stratum is the two-sample bootstrap, draw for draw.
         let dist = Exp::new(1.0).unwrap();
         let x: Vec<f64> = (0..7).map(|_| dist.sample(&mut rng)).collect();
         let y: Vec<f64> = (0..5).map(|_| dist.sample(&mut rng)).collect();
-        let (mut r1, mut r2) = (RunRng::seed_from_u64(9), RunRng::seed_from_u64(9));
-        let two = poi_ci(&x, &y, 400, 0.9, &mut r1);
-        let one = strata_ci(&[(&x, &y)], 400, 0.9, &mut r2);
+        let two = poi_ci(&x, &y, 400, 0.9, 9);
+        let one = strata_ci(&[(&x, &y)], 400, 0.9, 9);
         assert_eq!(two, one);
         // Three strata of 5 against 5 runs of one law: the interval holds 0.5 at about its
         // nominal rate, and is narrower than one stratum's.
@@ -381,10 +428,10 @@ mod tests {
                 .iter()
                 .map(|(a, b)| (a.as_slice(), b.as_slice()))
                 .collect();
-            let (lo, hi) = strata_ci(&refs, 500, 0.95, &mut rng);
+            let (lo, hi) = strata_ci(&refs, 500, 0.95, 0);
             covered += usize::from(lo <= 0.5 && 0.5 <= hi);
             width3 += hi - lo;
-            let (lo1, hi1) = poi_ci(&s[0].0, &s[0].1, 500, 0.95, &mut rng);
+            let (lo1, hi1) = poi_ci(&s[0].0, &s[0].1, 500, 0.95, 0);
             width1 += hi1 - lo1;
         }
         let rate = covered as f64 / trials as f64;
@@ -407,13 +454,16 @@ mod tests {
         let mut covered = 0;
         for _ in 0..trials {
             let sample: Vec<f64> = (0..10).map(|_| dist.sample(&mut rng)).collect();
-            let (lo, hi) = bootstrap_ci(&sample, mean, 1000, 0.95, &mut rng);
+            let (lo, hi) = bootstrap_ci(&sample, mean, 1000, 0.95, 0);
             if lo <= 1.0 && 1.0 <= hi {
                 covered += 1;
             }
         }
         let rate = covered as f64 / trials as f64;
-        // The percentile bootstrap under-covers a little at n = 10 on a skewed law (about 0.90).
-        assert!((0.85..=0.98).contains(&rate), "coverage {rate}");
+        // The percentile bootstrap under-covers at n = 10 on a skewed law: 0.86 over 4 000
+        // trials (its intervals are too narrow by sqrt(9/10) and miss the long right tail).
+        // The band is 0.86 +- 4 standard errors of 400 trials, so that a correct interval
+        // passes and one far too narrow or too wide (a 95 % interval's 0.95) fails.
+        assert!((0.79..=0.93).contains(&rate), "coverage {rate}");
     }
 }

@@ -12,6 +12,14 @@ pub struct Time {
     pub length: usize,
 }
 
+impl super::stats::Resampled for Time {
+    fn key(&self, key: &mut sha2::Sha256) {
+        use sha2::Digest;
+        key.update((self.event.map_or(0, |e| e as u64 + 1)).to_le_bytes());
+        key.update((self.length as u64).to_le_bytes());
+    }
+}
+
 impl Time {
     fn at(&self) -> usize {
         self.event.unwrap_or(self.length)

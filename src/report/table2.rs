@@ -12,7 +12,6 @@ use super::table::{pretty, raw, Columns, Table};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
-use crate::rng::RunRng;
 
 /// Mean, bootstrap interval and IQM of one metric across a cell's seeds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,9 +29,15 @@ pub struct Aggregate {
 }
 
 impl Aggregate {
-    fn of(values: &[f64], cfg: &ReportConfig, rng: &mut RunRng) -> Self {
+    fn of(values: &[f64], cfg: &ReportConfig) -> Self {
         let reps = cfg.resamples(stats::Resamples::Table);
-        let (lo, hi) = stats::bootstrap_ci(values, stats::mean, reps, cfg.confidence, rng);
+        let (lo, hi) = stats::bootstrap_ci(
+            values,
+            stats::mean,
+            reps,
+            cfg.confidence,
+            cfg.bootstrap_seed,
+        );
         Self {
             n: values.len(),
             mean: stats::mean(values),
@@ -100,7 +105,6 @@ pub fn table2_cells(
     metrics: &[(String, RunMetrics)],
     cfg: &ReportConfig,
 ) -> Vec<Cell> {
-    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let mut out = Vec::new();
     for (key, members) in cells(runs) {
         // Table 2 is over the finished runs; failed ones are counted and listed beside.
@@ -133,17 +137,12 @@ pub fn table2_cells(
                     RunState::Partial | RunState::Damaged(_) | RunState::Pending
                 )
             }),
-            average_reward: Aggregate::of(&col(|x| Some(x.average_reward)), cfg, &mut rng),
-            reward_variance: Aggregate::of(&col(|x| Some(x.reward_variance)), cfg, &mut rng),
-            episodes: Aggregate::of(
-                &col(|x| x.episodes_to_threshold.map(|e| e as f64)),
-                cfg,
-                &mut rng,
-            ),
+            average_reward: Aggregate::of(&col(|x| Some(x.average_reward)), cfg),
+            reward_variance: Aggregate::of(&col(|x| Some(x.reward_variance)), cfg),
+            episodes: Aggregate::of(&col(|x| x.episodes_to_threshold.map(|e| e as f64)), cfg),
             episodes_raw: Aggregate::of(
                 &col(|x| x.episodes_to_threshold_raw.map(|e| e as f64)),
                 cfg,
-                &mut rng,
             ),
             key,
         });

@@ -12,7 +12,6 @@ use super::trajectories::trajectories;
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
-use crate::rng::RunRng;
 use crate::train::ControllerReport;
 
 /// A metric of a controller test: one column of Table 3 or 4 (CSV: `csv`, `csv_ci_low`,
@@ -126,7 +125,6 @@ fn group_rows(
     metrics: &[Metric],
     (train_p, eval_p): (f64, f64),
     cfg: &ReportConfig,
-    rng: &mut RunRng,
 ) -> Vec<Row> {
     let mut rows = Vec::new();
     for g in groups {
@@ -153,7 +151,7 @@ fn group_rows(
                     .filter_map(|e| (m.value)(&e.report))
                     .collect();
                 let reps = cfg.resamples(Resamples::Table);
-                let (lo, hi) = bootstrap_ci(&v, mean, reps, cfg.confidence, rng);
+                let (lo, hi) = bootstrap_ci(&v, mean, reps, cfg.confidence, cfg.bootstrap_seed);
                 Value::Mean {
                     mean: if v.is_empty() { None } else { Some(mean(&v)) },
                     lo,
@@ -293,7 +291,6 @@ pub fn report(
     else {
         return Ok(String::new());
     };
-    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let mut md = String::new();
 
     // Table 3: static target, actors trained at p = 0.
@@ -311,7 +308,7 @@ pub fn report(
             .chain(readings.then_some(SPEC_RETURN))
             .collect();
         let at = (0.0, 0.0);
-        let mut rows = group_rows(&static_groups, &metrics, at, cfg, &mut rng);
+        let mut rows = group_rows(&static_groups, &metrics, at, cfg);
         rows.extend(paper_rows(
             &static_groups,
             |a| paper::table3(a).expect("a paper algorithm").to_vec(),
@@ -343,13 +340,7 @@ pub fn report(
         }
         let pd = pd_group(&base, eval_p, &groups)?;
         groups.push(pd);
-        rows.extend(group_rows(
-            &groups,
-            &TABLE4,
-            (train_p, eval_p),
-            cfg,
-            &mut rng,
-        ));
+        rows.extend(group_rows(&groups, &TABLE4, (train_p, eval_p), cfg));
         if eval_p == 0.25 {
             // The paper's Table 4 is at p = 0.25 alone.
             rows.extend(paper_rows(

@@ -8,16 +8,10 @@ use crate::report::figures::{color, colour_by_algorithm, palette, save, Axes, Ba
 use crate::report::stats::{bootstrap, percentile_interval, performance_profile, Resamples};
 use crate::report::survival::{kaplan_meier, reached_by};
 use crate::report::ReportConfig;
-use crate::rng::RunRng;
 
 /// Kaplan-Meier curves (share of runs that have reached the threshold by each episode) and
 /// performance profiles (share of runs whose late-stage score exceeds tau), one panel per p.
-pub(super) fn figures(
-    out: &Path,
-    cells: &[CellRuns],
-    cfg: &ReportConfig,
-    rng: &mut RunRng,
-) -> anyhow::Result<()> {
+pub(super) fn figures(out: &Path, cells: &[CellRuns], cfg: &ReportConfig) -> anyhow::Result<()> {
     let mut ps: Vec<f64> = cells.iter().map(|c| c.p).collect();
     ps.sort_by(f64::total_cmp);
     ps.dedup();
@@ -57,7 +51,7 @@ pub(super) fn figures(
             });
             let scores = c.scores();
             let profile = performance_profile(&scores, &taus);
-            let boots = bootstrap(&[&scores[..]], reps, rng, |s| {
+            let boots = bootstrap(&[&scores[..]], reps, cfg.bootstrap_seed, |s| {
                 performance_profile(&s[0], &taus)
             });
             let points = (0..taus.len())

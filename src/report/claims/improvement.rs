@@ -10,7 +10,6 @@ use crate::report::comparison::{
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
-use crate::rng::RunRng;
 
 /// The comparisons of the improvement table, (first, other): the paper's (AERDPG against
 /// DDPG and PER-DDPG), then LAP's against both and against AERDPG, where a plan has LAP.
@@ -37,7 +36,6 @@ pub(super) fn improvement(
     out: &Path,
     cells: &[CellRuns],
     cfg: &ReportConfig,
-    rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut rows = Vec::new();
@@ -46,7 +44,7 @@ pub(super) fn improvement(
             let Some(o) = same_cell(cells, c, *other) else {
                 continue;
             };
-            let better = Improvement::of(&c.scores(), &o.scores(), cfg, rng);
+            let better = Improvement::of(&c.scores(), &o.scores(), cfg);
             rows.push((Pair { first: c, other: o }, better));
         }
     }

@@ -10,7 +10,6 @@ use crate::report::comparison::{
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
-use crate::rng::RunRng;
 
 /// What a row of the learners table compares: a TD3 cell and the paper's learner's cell.
 struct Pair<'a> {
@@ -32,7 +31,6 @@ pub(super) fn learners(
     out: &Path,
     cells: &[CellRuns],
     cfg: &ReportConfig,
-    rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut rows = Vec::new();
@@ -44,7 +42,7 @@ pub(super) fn learners(
                 && o.p == c.p
         });
         if let Some(paper) = paper {
-            let better = Improvement::of(&c.scores(), &paper.scores(), cfg, rng);
+            let better = Improvement::of(&c.scores(), &paper.scores(), cfg);
             rows.push((Pair { td3: c, paper }, better));
         }
     }

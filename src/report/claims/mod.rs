@@ -22,7 +22,6 @@ use super::table::{pretty, raw};
 use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
-use crate::rng::RunRng;
 use figures::figures;
 use improvement::improvement;
 use learners::learners;
@@ -123,13 +122,9 @@ fn finished<'a>(runs: &'a [RunInfo], metrics: &[(String, RunMetrics)]) -> Vec<Ce
 /// between resampled medians, so a bound may fall between two episodes); `None` bounds mean
 /// "not reached by half the runs within their length" (some weight on a resample whose
 /// median was never reached).
-fn km_median_ci(
-    times: &[Time],
-    cfg: &ReportConfig,
-    rng: &mut RunRng,
-) -> (Option<f64>, Option<f64>) {
+fn km_median_ci(times: &[Time], cfg: &ReportConfig) -> (Option<f64>, Option<f64>) {
     let reps = cfg.resamples(Resamples::KmMedian);
-    let medians = bootstrap(&[times], reps, rng, |s| {
+    let medians = bootstrap(&[times], reps, cfg.bootstrap_seed, |s| {
         km_median(&s[0]).map_or(f64::INFINITY, |e| e as f64)
     });
     let (lo, hi) = percentile_interval(&medians, cfg.confidence);
@@ -157,7 +152,6 @@ pub fn write(
         return Ok(String::new());
     }
     let s = cfg.metrics();
-    let mut rng: RunRng = rand::SeedableRng::seed_from_u64(cfg.bootstrap_seed);
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
 
     // Per cell.
@@ -166,11 +160,11 @@ pub fn write(
         .iter()
         .map(|c| {
             let scores = c.finished_scores();
-            let mean_ci = bootstrap_ci(&scores, mean, reps, cfg.confidence, &mut rng);
-            let iqm_ci = bootstrap_ci(&scores, iqm, reps, cfg.confidence, &mut rng);
+            let mean_ci = bootstrap_ci(&scores, mean, reps, cfg.confidence, cfg.bootstrap_seed);
+            let iqm_ci = bootstrap_ci(&scores, iqm, reps, cfg.confidence, cfg.bootstrap_seed);
             let times = c.times();
             let median = km_median(&times).map(|e| e as f64);
-            let median_ci = km_median_ci(&times, cfg, &mut rng);
+            let median_ci = km_median_ci(&times, cfg);
             StatisticsRow {
                 cell: c,
                 mean: (mean(&scores), mean_ci.0, mean_ci.1),
@@ -275,8 +269,8 @@ pub fn write(
     let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
 
     // AERDPG against the others, per setting and p.
-    md += &improvement(out, &cells, cfg, &mut rng)?;
-    md += &verdicts(out, &cells, cfg, &mut rng)?;
+    md += &improvement(out, &cells, cfg)?;
+    md += &verdicts(out, &cells, cfg)?;
     let seeds: Vec<SeedScores> = cells
         .iter()
         .map(|c| SeedScores {
@@ -297,10 +291,10 @@ pub fn write(
         &["over_reference", "over_reference_across_p", "learners"],
     )?;
     if !cfg.reference.is_empty() {
-        md += &over_reference(out, &cells, cfg, &mut rng)?;
+        md += &over_reference(out, &cells, cfg)?;
     }
-    md += &learners(out, &cells, cfg, &mut rng)?;
-    figures(out, &cells, cfg, &mut rng)?;
+    md += &learners(out, &cells, cfg)?;
+    figures(out, &cells, cfg)?;
     Ok(md)
 }
 
@@ -337,7 +331,7 @@ fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::{km_median_ci, ReportConfig, RunRng, Time};
+    use super::{km_median_ci, ReportConfig, Time};
 
     fn times(events: &[Option<usize>]) -> Vec<Time> {
         events
@@ -352,25 +346,21 @@ mod tests {
     #[test]
     fn km_median_interval_is_the_percentile_rule_of_resampled_medians() {
         let cfg = ReportConfig::default();
-        let mut rng: RunRng = rand::SeedableRng::seed_from_u64(0);
         // Every run at episode 600: every resample's median is 600.
         let same = times(&[Some(600); 6]);
-        assert_eq!(
-            km_median_ci(&same, &cfg, &mut rng),
-            (Some(600.0), Some(600.0))
-        );
+        assert_eq!(km_median_ci(&same, &cfg), (Some(600.0), Some(600.0)));
         // Half the runs never reach it: many resamples have no median, so the upper bound is
         // "not reached"; the lower one is a reached episode.
         let half = times(&[Some(500), Some(700), Some(900), None, None, None]);
-        let (lo, hi) = km_median_ci(&half, &cfg, &mut rng);
+        let (lo, hi) = km_median_ci(&half, &cfg);
         assert_eq!(hi, None);
         assert!(lo.is_some_and(|e| (500.0..=900.0).contains(&e)), "{lo:?}");
         // No run, or no resample: no interval.
-        assert_eq!(km_median_ci(&[], &cfg, &mut rng), (None, None));
+        assert_eq!(km_median_ci(&[], &cfg), (None, None));
         let none = ReportConfig {
             bootstrap_reps: 0,
             ..ReportConfig::default()
         };
-        assert_eq!(km_median_ci(&half, &none, &mut rng), (None, None));
+        assert_eq!(km_median_ci(&half, &none), (None, None));
     }
 }

@@ -10,7 +10,6 @@ use crate::report::comparison::{
 };
 use crate::report::stats::Resamples;
 use crate::report::ReportConfig;
-use crate::rng::RunRng;
 
 /// The cell of the reference setting (`report.reference`) that `c` is compared with: same
 /// algorithm, same p, same everything but the reference's key.
@@ -48,7 +47,6 @@ pub(super) fn over_reference(
     out: &Path,
     cells: &[CellRuns],
     cfg: &ReportConfig,
-    rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut rows = Vec::new();
@@ -56,7 +54,7 @@ pub(super) fn over_reference(
         let Some(base) = reference_cell(cells, c, cfg) else {
             continue;
         };
-        rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg, rng)));
+        rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg)));
     }
     let rows = decided(rows, SETTING_WORDS, cfg);
     let columns = cell_columns(cells, true)
@@ -88,7 +86,7 @@ pub(super) fn over_reference(
         &intro,
         "Probability of improvement over the reference",
     )?;
-    md += &over_reference_across_p(out, cells, cfg, rng)?;
+    md += &over_reference_across_p(out, cells, cfg)?;
     Ok(md)
 }
 
@@ -101,7 +99,6 @@ pub(super) fn over_reference_across_p(
     out: &Path,
     cells: &[CellRuns],
     cfg: &ReportConfig,
-    rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut done: Vec<&CellKey> = Vec::new();
@@ -129,10 +126,7 @@ pub(super) fn over_reference_across_p(
         if strata.len() < 2 {
             continue;
         }
-        rows.push((
-            Across { cell: c, ps },
-            Improvement::across(&strata, cfg, rng),
-        ));
+        rows.push((Across { cell: c, ps }, Improvement::across(&strata, cfg)));
     }
     if rows.is_empty() {
         return Ok(String::new());

@@ -12,7 +12,6 @@ use crate::report::metrics::RunMetrics;
 use crate::report::stats::Resamples;
 use crate::report::table::{pretty, raw};
 use crate::report::ReportConfig;
-use crate::rng::RunRng;
 
 /// One of the paper's Table 2 claims for AERDPG against another algorithm.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,7 +87,6 @@ pub(super) fn verdicts(
     out: &Path,
     cells: &[CellRuns],
     cfg: &ReportConfig,
-    rng: &mut RunRng,
 ) -> anyhow::Result<String> {
     let pct = format!("{:.0} %", cfg.confidence * 100.0);
     let mut rows = Vec::new();
@@ -107,7 +105,7 @@ pub(super) fn verdicts(
                         .map(|(r, m)| claim.value(failed(r), m))
                         .collect()
                 };
-                let better = Improvement::of(&values(a), &values(o), cfg, rng);
+                let better = Improvement::of(&values(a), &values(o), cfg);
                 let paper = crate::report::paper::table2_of(&a.key, a.p)
                     .zip(crate::report::paper::table2_of(&o.key, a.p))
                     .map(|(pa, po)| claim.paper(pa, po));
