@@ -397,3 +397,35 @@ fn train_summary_and_report_agree_on_every_run() {
         );
     }
 }
+
+#[test]
+fn runs_of_different_reward_readings_are_flagged_where_their_returns_meet() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = Tiny {
+        name: "readings",
+        seeds: 2,
+        algorithms: &["ddpg"],
+        p: &[0.0],
+        tail: "[[variant]]\nname = \"spec\"\n[[variant]]\nname = \"norm\"\nenv.reward.position = \"norm\"\n",
+        ..Tiny::report_sized()
+    }
+    .toml();
+    let note = "differ in their reward reading";
+    let tables = ["table2.md", "statistics.md", "over_reference.md"];
+    let read = |exp: &Path, table: &str| std::fs::read_to_string(exp.join(table)).unwrap();
+    let exp = run_spec(dir.path(), &text, "readings");
+    let out = report(&exp, &["--set", "report.reference=variant=spec"]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    for table in tables {
+        let md = read(&exp, table);
+        assert!(md.contains(note), "{table}: {md}");
+    }
+    // Settings that differ in other keys, all of one reading: no note.
+    let exp = sweep(dir.path());
+    let out = report(&exp, &["--set", "report.reference=variant=plain"]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    for table in tables {
+        let md = read(&exp, table);
+        assert!(!md.contains(note), "{table}: {md}");
+    }
+}

@@ -9,6 +9,24 @@ use super::runs::RunInfo;
 use crate::agent::Learner;
 use crate::replay::Algorithm;
 
+/// A sentence for the tables that set runs of different reward readings (`env.reward`) side
+/// by side, with a leading space to follow a sentence, or "" where every run has one: a return
+/// is in its own run's reward, so levels, the threshold and comparisons of scores do not carry
+/// across readings.
+pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> &'static str {
+    let mut readings = runs
+        .into_iter()
+        .filter_map(|r| r.config.as_ref().map(|c| c.env.reward));
+    let first = readings.next();
+    if readings.all(|r| Some(r) == first) {
+        ""
+    } else {
+        " The runs differ in their reward reading (`env.reward`): each return, score and threshold here is in \
+         its own run's reward, so cells of different readings do not compare by them; Table 3's \"return under the \
+         SPEC reward\" scores every actor under one reward."
+    }
+}
+
 /// One grid value, ordered numerically when it is a number.
 #[derive(Debug, Clone, PartialEq)]
 pub enum AxisValue {

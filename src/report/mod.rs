@@ -291,7 +291,8 @@ pub fn report(
         .filter(|r| r.state == RunState::Done)
         .filter_map(|r| r.config.as_ref().map(|c| c.train.episodes))
         .collect();
-    let mut md = table2::write(out, name, &cells, &lengths, &damaged, cfg)?;
+    let note = cells::readings_note(&runs);
+    let mut md = table2::write(out, name, &cells, &lengths, &damaged, note, cfg)?;
     let statistics = claims::write(out, &runs, &metrics, cfg).context("statistics")?;
     md += "\n";
     md += &statistics;

@@ -273,14 +273,16 @@ pub fn table2(cells: &[Cell], cfg: &ReportConfig) -> Table {
         .table(cells)
 }
 
-/// Writes `table2.{md,csv,tex}` of `cells` into `out`, listing the failed runs and the
-/// `damaged` ones (one Markdown line each) below the table; returns the Markdown.
+/// Writes `table2.{md,csv,tex}` of `cells` into `out`, `note` ending the introduction (see
+/// [`super::cells::readings_note`]), listing the failed runs and the `damaged` ones (one
+/// Markdown line each) below the table; returns the Markdown.
 pub fn write(
     out: &Path,
     name: &str,
     cells: &[Cell],
     lengths: &[usize],
     damaged: &[String],
+    note: &str,
     cfg: &ReportConfig,
 ) -> std::io::Result<String> {
     let mut t = table2(cells, cfg);
@@ -289,7 +291,7 @@ pub fn write(
         "# Table 2: {name}\n\n{} finished runs in {} cells. Average reward and variance of the raw return over the late stage \
          ({}; 0-based); episodes to {} from the trailing {}-episode mean of R_f (fewer episodes at the start of a run), and from a single raw \
          episode (1-based, over the runs that reached it). Across seeds: mean with a {:.0} % percentile-bootstrap interval ({} resamples) \
-         and the IQM. (!) marks cells with failed or unfinished runs.\n\n",
+         and the IQM. (!) marks cells with failed or unfinished runs.{note}\n\n",
         total,
         cells.len(),
         cfg.late_stage_text(lengths),
@@ -381,6 +383,7 @@ mod tests {
             &cells,
             &[2000],
             &[],
+            "",
             &ReportConfig::default(),
         )
         .unwrap();
@@ -427,6 +430,7 @@ mod tests {
             &[cell],
             &[100],
             &[],
+            "",
             &ReportConfig::default(),
         )
         .unwrap();

@@ -257,7 +257,7 @@ pub fn write(
          runs are estimated to have reached it (\"not reached\": half never did), its interval from {} resamples. A late collapse: \
          a run that reached {} and whose trailing mean then fell below {} in the late stage, or that diverged after reaching it. \
          Runs: finished and failed; the mean and IQM are over the finished ones, and a failed run scores worst in the probabilities \
-         of improvement and the performance profile.\n\n",
+         of improvement and the performance profile.{}\n\n",
         cfg.late_stage_text(&lengths),
         cfg.resamples(Resamples::Table),
         cfg.threshold,
@@ -265,6 +265,7 @@ pub fn write(
         cfg.resamples(Resamples::KmMedian),
         cfg.threshold,
         cfg.collapse_below,
+        readings_note(&cells),
     );
     let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
 
@@ -296,6 +297,11 @@ pub fn write(
     md += &learners(out, &cells, cfg)?;
     figures(out, &cells, cfg)?;
     Ok(md)
+}
+
+/// [`crate::report::cells::readings_note`] of the cells' runs.
+fn readings_note(cells: &[CellRuns]) -> &'static str {
+    crate::report::cells::readings_note(cells.iter().flat_map(|c| c.runs.iter().map(|(r, _)| *r)))
 }
 
 /// The cell of algorithm `a` with the same setting, p and learner as `c`.

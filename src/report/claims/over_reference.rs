@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{cell_columns, CellRuns};
+use super::{cell_columns, readings_note, CellRuns};
 use crate::report::cells::CellKey;
 use crate::report::comparison::{
     decided, decision_columns, decisions_note, Decided, Improvement, Words,
@@ -75,10 +75,11 @@ pub(super) fn over_reference(
          setting has a higher late-stage score than a run of the reference setting, same algorithm and p (ties one half); \
          {pct} percentile intervals from {} bootstrap resamples, each setting's runs resampled on their own. Every \
          comparison here shares the reference's runs: a lucky or unlucky reference moves them all together, which the \
-         family-wise column allows for. {}\n\n",
+         family-wise column allows for. {}{}\n\n",
         cfg.reference,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
+        readings_note(cells),
     );
     let mut md = t.write_all(
         out,
@@ -163,10 +164,11 @@ pub(super) fn over_reference_across_p(
         "\n# Probability of improvement over {}, across p\n\nThe probability of improvement of the table above \
          (late-stage score, same algorithm and p, ties one half) averaged over the values of p at which both the setting \
          and the reference ran, each p weighing the same (rliable's average probability of improvement across tasks). \
-         {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. {}\n\n",
+         {pct} percentile intervals from {} stratified bootstrap resamples: every cell's runs resampled on their own. {}{}\n\n",
         cfg.reference,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
+        readings_note(cells),
     );
     Ok(t.write_all(
         out,
