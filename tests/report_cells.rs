@@ -404,19 +404,27 @@ fn runs_of_different_reward_readings_are_flagged_where_their_returns_meet() {
     let text = Tiny {
         name: "readings",
         seeds: 2,
-        algorithms: &["ddpg"],
-        p: &[0.0],
+        algorithms: &["ddpg", "aerdpg"],
+        p: &[0.0, 0.25],
         tail: "[[variant]]\nname = \"spec\"\n[[variant]]\nname = \"norm\"\nenv.reward.position = \"norm\"\n",
         ..Tiny::report_sized()
     }
     .toml();
     let note = "differ in their reward reading";
-    let tables = ["table2.md", "statistics.md", "over_reference.md"];
-    let read = |exp: &Path, table: &str| std::fs::read_to_string(exp.join(table)).unwrap();
+    let read = |exp: &Path, table: &str| {
+        std::fs::read_to_string(exp.join(table)).unwrap_or_else(|e| panic!("{table}: {e}"))
+    };
     let exp = run_spec(dir.path(), &text, "readings");
     let out = report(&exp, &["--set", "report.reference=variant=spec"]);
     assert!(out.status.success(), "{}", common::stderr(&out));
-    for table in tables {
+    for table in [
+        "table2.md",
+        "statistics.md",
+        "over_reference.md",
+        "over_reference_across_p.md",
+        "improvement.md",
+        "verdicts.md",
+    ] {
         let md = read(&exp, table);
         assert!(md.contains(note), "{table}: {md}");
     }
@@ -424,7 +432,7 @@ fn runs_of_different_reward_readings_are_flagged_where_their_returns_meet() {
     let exp = sweep(dir.path());
     let out = report(&exp, &["--set", "report.reference=variant=plain"]);
     assert!(out.status.success(), "{}", common::stderr(&out));
-    for table in tables {
+    for table in ["table2.md", "statistics.md", "over_reference.md"] {
         let md = read(&exp, table);
         assert!(!md.contains(note), "{table}: {md}");
     }

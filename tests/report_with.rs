@@ -262,3 +262,31 @@ fn a_run_in_both_directories_is_reported_once_and_a_missing_one_is_named() {
         "{err}"
     );
 }
+
+#[test]
+fn a_cell_split_between_two_directories_reads_the_same_either_way_round() {
+    let dir = tempfile::tempdir().unwrap();
+    let results = dir.path().join("results");
+    for (name, seeds) in [("early", "[0, 1, 2]"), ("late", "[3, 4, 5]")] {
+        let text = spec(name, "", 3).replace("seeds = 3\n", &format!("seeds = {seeds}\n"));
+        assert!(text.contains(seeds), "{text}");
+        let spec_path = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&spec_path, text).unwrap();
+        common::run_ok(&spec_path, &results, "2");
+    }
+    let (early, late) = (results.join("early"), results.join("late"));
+    for (a, b) in [(&early, &late), (&late, &early)] {
+        let out = report(&[a, Path::new("--with"), b]);
+        assert!(out.status.success(), "{}", common::stderr(&out));
+    }
+    // Every cell holds six runs, three from each directory; the runs are ordered by id
+    // whichever directory names the report, so each cell resamples the same sample.
+    let pooled = |a: &Path, b: &str| a.join("subsets").join(format!("with={b}"));
+    for table in ["runs.csv", "table2.csv", "statistics.csv"] {
+        let one = std::fs::read_to_string(pooled(&early, "late").join(table)).unwrap();
+        let other = std::fs::read_to_string(pooled(&late, "early").join(table)).unwrap();
+        assert_eq!(one, other, "{table}");
+    }
+    let t = read_csv(&pooled(&early, "late").join("table2.csv"));
+    assert_eq!(numbers(&t, "seeds_done"), vec![6.0, 6.0], "{t}");
+}

@@ -10,9 +10,9 @@ use crate::agent::Learner;
 use crate::replay::Algorithm;
 
 /// A sentence for the tables that set runs of different reward readings (`env.reward`) side
-/// by side, with a leading space to follow a sentence, or "" where every run has one: a return
-/// is in its own run's reward, so levels, the threshold and comparisons of scores do not carry
-/// across readings.
+/// by side, with a leading space to follow a sentence; "" where all runs share one reading. A
+/// return is in its own run's reward, so levels, the threshold and comparisons of scores do
+/// not carry across readings.
 pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> &'static str {
     let mut readings = runs
         .into_iter()
@@ -22,8 +22,8 @@ pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> &'stati
         ""
     } else {
         " The runs differ in their reward reading (`env.reward`): each return, score and threshold here is in \
-         its own run's reward, so cells of different readings do not compare by them; Table 3's \"return under the \
-         SPEC reward\" scores every actor under one reward."
+         its own run's reward, so cells of different readings do not compare by them; where there is a Table 3, its \
+         \"return under the SPEC reward\" scores every actor under one reward."
     }
 }
 

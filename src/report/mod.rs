@@ -220,9 +220,11 @@ fn damaged_runs(runs: &[RunInfo]) -> Vec<String> {
     damaged
 }
 
-/// The runs of every directory of `dirs`, in that order, each run once: a run id found again
-/// in a later directory (a copied record) is the same config and seed, so one copy is kept,
-/// the first sealed one (else the first), and the other named on stderr.
+/// The runs of every directory of `dirs`, each run once and in the order of their ids (so
+/// that a cell's samples, and so its bootstrap draws, do not depend on the order of the
+/// directories): a run id found again in a later directory (a copied record) is the same
+/// config and seed, so one copy is kept, the first sealed one (else the first), and the other
+/// named on stderr.
 fn discover_all(dirs: &[&Path]) -> anyhow::Result<Vec<RunInfo>> {
     let mut runs: Vec<RunInfo> = Vec::new();
     for dir in dirs {
@@ -244,6 +246,7 @@ fn discover_all(dirs: &[&Path]) -> anyhow::Result<Vec<RunInfo>> {
             }
         }
     }
+    runs.sort_by(|a, b| a.id.cmp(&b.id));
     Ok(runs)
 }
 

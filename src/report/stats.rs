@@ -62,29 +62,30 @@ impl Resamples {
 
 /// A value the bootstrap resamples, written into the key of its resampling stream.
 pub trait Resampled: Copy {
-    /// Feeds the value's exact bits to the key.
-    fn key(&self, key: &mut Sha256);
+    /// Feeds the value's exact bits to the key's hasher.
+    fn feed(&self, hasher: &mut Sha256);
 }
 
 impl Resampled for f64 {
-    fn key(&self, key: &mut Sha256) {
-        key.update(self.to_bits().to_le_bytes());
+    fn feed(&self, hasher: &mut Sha256) {
+        hasher.update(self.to_bits().to_le_bytes());
     }
 }
 
 /// The stream that resamples `samples`: ChaCha8 keyed by SHA-256 of the report's
-/// `bootstrap_seed` and of every sample's length and values, in order. An interval thus
-/// depends only on the runs it is of -- not on which other cells the report holds, nor on
-/// what it drew before -- so a cell reads the same in every report that holds it, and adding
-/// runs to one cell leaves the others' intervals as they were.
+/// `bootstrap_seed` and of every sample's length and values, in order (the report orders a
+/// cell's runs by id). An interval thus depends only on the runs it is of -- not on which
+/// other cells the report holds, nor on what it drew before -- so a cell reads the same in
+/// every report that holds it, and adding runs to one cell leaves the others' intervals as
+/// they were.
 fn resampling_stream<T: Resampled>(seed: u64, samples: &[&[T]]) -> RunRng {
-    let mut key = Sha256::new();
-    key.update(seed.to_le_bytes());
+    let mut hasher = Sha256::new();
+    hasher.update(seed.to_le_bytes());
     for s in samples {
-        key.update((s.len() as u64).to_le_bytes());
-        s.iter().for_each(|v| v.key(&mut key));
+        hasher.update((s.len() as u64).to_le_bytes());
+        s.iter().for_each(|v| v.feed(&mut hasher));
     }
-    RunRng::from_seed(key.finalize().into())
+    RunRng::from_seed(hasher.finalize().into())
 }
 
 /// The one bootstrap of the report: `reps` times, every sample of `samples` drawn again with
@@ -217,7 +218,6 @@ pub fn performance_profile(scores: &[f64], taus: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
     use rand_distr::{Distribution, Exp};
 
     /// The interval of P(X > Y), each side resampled on its own.
@@ -446,7 +446,7 @@ mod tests {
     }
 
     #[test]
-    fn bootstrap_interval_covers_the_true_mean_at_about_the_nominal_rate() {
+    fn bootstrap_interval_covers_the_true_mean_at_the_percentile_bootstraps_rate_at_n_10() {
         // Exponential(1): skewed, true mean 1; 10 seeds per cell as in Table 2.
         let mut rng = RunRng::seed_from_u64(11);
         let dist = Exp::new(1.0).unwrap();

@@ -13,10 +13,10 @@ pub struct Time {
 }
 
 impl super::stats::Resampled for Time {
-    fn key(&self, key: &mut sha2::Sha256) {
+    fn feed(&self, hasher: &mut sha2::Sha256) {
         use sha2::Digest;
-        key.update((self.event.map_or(0, |e| e as u64 + 1)).to_le_bytes());
-        key.update((self.length as u64).to_le_bytes());
+        hasher.update(self.event.map_or(0, |e| e as u64 + 1).to_le_bytes());
+        hasher.update((self.length as u64).to_le_bytes());
     }
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{cell_columns, same_cell, CellRuns};
+use super::{cell_columns, readings_note_of, same_cell, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::comparison::{
     decided, decision_columns, decisions_note, Decided, Improvement, Words,
@@ -96,9 +96,10 @@ pub(super) fn improvement(
         "# Probability of improvement\n\n{x}: the probability that {run_of} has a higher late-stage score \
          (median R_f over the late stage) than a run of X in the same cell of the plan, ties counting one half (the \
          Mann-Whitney U statistic over n m). 0.5: no difference. {pct} percentile intervals from {} bootstrap resamples, \
-         each algorithm's runs resampled on their own. {}\n\n",
+         each algorithm's runs resampled on their own. {}{}\n\n",
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
+        readings_note_of(cells),
     );
     let md = t.write_all(out, "improvement", &intro, "Probability of improvement")?;
     Ok(format!("\n{md}"))

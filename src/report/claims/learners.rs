@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::{cell_columns, CellRuns};
+use super::{cell_columns, readings_note_of, CellRuns};
 use crate::report::comparison::{
     decided, decision_columns, decisions_note, Decided, Improvement, Words,
 };
@@ -82,9 +82,10 @@ pub(super) fn learners(
          sampler has a higher late-stage score (median R_f over the late stage) than a run of the paper's learner (its \
          joint-layer critic, one critic, the actor on every update) with the same sampler, setting and p, ties counting \
          one half. The same sampler on both sides, so this is the learner's share of a difference, not the sampler's. \
-         {pct} percentile intervals from {} bootstrap resamples, each learner's runs resampled on their own. {}\n\n",
+         {pct} percentile intervals from {} bootstrap resamples, each learner's runs resampled on their own. {}{}\n\n",
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
+        readings_note_of(cells),
     );
     let md = t.write_all(out, "learners", &intro, "TD3 against the paper's learner")?;
     Ok(format!("\n{md}"))

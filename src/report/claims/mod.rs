@@ -265,7 +265,7 @@ pub fn write(
         cfg.resamples(Resamples::KmMedian),
         cfg.threshold,
         cfg.collapse_below,
-        readings_note(&cells),
+        readings_note_of(&cells),
     );
     let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
 
@@ -300,7 +300,7 @@ pub fn write(
 }
 
 /// [`crate::report::cells::readings_note`] of the cells' runs.
-fn readings_note(cells: &[CellRuns]) -> &'static str {
+fn readings_note_of(cells: &[CellRuns]) -> &'static str {
     crate::report::cells::readings_note(cells.iter().flat_map(|c| c.runs.iter().map(|(r, _)| *r)))
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{cell_columns, readings_note, CellRuns};
+use super::{cell_columns, readings_note_of, CellRuns};
 use crate::report::cells::CellKey;
 use crate::report::comparison::{
     decided, decision_columns, decisions_note, Decided, Improvement, Words,
@@ -79,7 +79,7 @@ pub(super) fn over_reference(
         cfg.reference,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note(cells),
+        readings_note_of(cells),
     );
     let mut md = t.write_all(
         out,
@@ -168,7 +168,7 @@ pub(super) fn over_reference_across_p(
         cfg.reference,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note(cells),
+        readings_note_of(cells),
     );
     Ok(t.write_all(
         out,

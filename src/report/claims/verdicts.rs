@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{cell_columns, failed, same_cell, CellRuns};
+use super::{cell_columns, failed, readings_note_of, same_cell, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::comparison::{
     decided, decision_columns, decisions_note, Decided, Improvement, Words,
@@ -186,10 +186,11 @@ pub(super) fn verdicts(
          fewer episodes to {} (a run that never reaches it is behind every run that does: censored, not dropped), a higher \
          average reward, a lower reward variance (both over the late stage, as in Table 2); a failed run is worst on \
          reward and variance. {pct} percentile intervals from {} bootstrap resamples, each algorithm's runs resampled on \
-         their own. The claim holds when the interval lies above 0.5 and does not hold when it lies below. {}\n\n",
+         their own. The claim holds when the interval lies above 0.5 and does not hold when it lies below. {}{}\n\n",
         cfg.threshold,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
+        readings_note_of(cells),
     );
     Ok(t.write_all(
         out,
