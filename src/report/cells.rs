@@ -13,17 +13,20 @@ use crate::replay::Algorithm;
 /// by side, with a leading space to follow a sentence; "" where all runs share one reading. A
 /// return is in its own run's reward, so levels, the threshold and comparisons of scores do
 /// not carry across readings.
-pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> &'static str {
+pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> String {
     let mut readings = runs
         .into_iter()
         .filter_map(|r| r.config.as_ref().map(|c| c.env.reward));
     let first = readings.next();
     if readings.all(|r| Some(r) == first) {
-        ""
+        String::new()
     } else {
-        " The runs differ in their reward reading (`env.reward`): each return, score and threshold here is in \
-         its own run's reward, so cells of different readings do not compare by them; where there is a Table 3, its \
-         \"return under the SPEC reward\" scores every actor under one reward."
+        format!(
+            " The runs differ in their reward reading (`env.reward`): each return, score and threshold here is in \
+             its own run's reward, so cells of different readings do not compare by them; where there is a Table 3, \
+             its \"{}\" scores every actor under one reward.",
+            super::tables34::SPEC_RETURN_COLUMN
+        )
     }
 }
 

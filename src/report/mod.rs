@@ -295,7 +295,7 @@ pub fn report(
         .filter_map(|r| r.config.as_ref().map(|c| c.train.episodes))
         .collect();
     let note = cells::readings_note(&runs);
-    let mut md = table2::write(out, name, &cells, &lengths, &damaged, note, cfg)?;
+    let mut md = table2::write(out, name, &cells, &lengths, &damaged, &note, cfg)?;
     let statistics = claims::write(out, &runs, &metrics, cfg).context("statistics")?;
     md += "\n";
     md += &statistics;

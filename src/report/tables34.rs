@@ -264,9 +264,12 @@ const TABLE3: [Metric; 6] = [
     metric("heave overshoot (m)", "overshoot_z", 4, |r| r.overshoot_z),
 ];
 
+/// The name of [`SPEC_RETURN`]'s column.
+pub const SPEC_RETURN_COLUMN: &str = "return under the SPEC reward";
+
 /// Table 3's column of the return under the SPEC reward, for actors trained under other
 /// reward readings (issue 34).
-const SPEC_RETURN: Metric = metric("return under the SPEC reward", "return_spec", 3, |r| {
+const SPEC_RETURN: Metric = metric(SPEC_RETURN_COLUMN, "return_spec", 3, |r| {
     Some(spec_return(r))
 });
 

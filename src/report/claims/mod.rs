@@ -300,7 +300,7 @@ pub fn write(
 }
 
 /// [`crate::report::cells::readings_note`] of the cells' runs.
-fn readings_note_of(cells: &[CellRuns]) -> &'static str {
+fn readings_note_of(cells: &[CellRuns]) -> String {
     crate::report::cells::readings_note(cells.iter().flat_map(|c| c.runs.iter().map(|(r, _)| *r)))
 }
 
