@@ -1,0 +1,94 @@
+"""What each sampler saw and did, phase by phase of training, from what every run logged per
+episode (episodes.parquet): the mean |TD error| of the sampled batches (in the learner's units,
+rewards x agent.reward_scale; with twin critics the larger of the two, the sample's priority),
+that mean over LAP's minimum priority m (above 1 LAP's priorities and its Huber loss are both
+at work, below it LAP is close to uniform replay of half the squared error), the critic's
+loss, the spread max P / min P and normalised entropy of the sampling law, and R_f.
+
+    .venv/bin/python analysis/replay_phases.py results/sound-learners
+
+Phases: the first 50 episodes of learning (from the first episode with an update), the next
+150, the rest of the first half, and the second half (the report's late stage at its default,
+episodes 1000..1999 of 2000). Per algorithm: the median over its runs of each run's phase mean.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import polars as pl
+
+import auvtrack_results as ar
+
+
+def phase_bounds(episodes: int, learning_start: int) -> list[tuple[str, int, int]]:
+    half = episodes // 2
+    cuts = [learning_start, learning_start + 50, learning_start + 200, half, episodes]
+    return [(f"{a}..{b - 1}", a, b) for a, b in zip(cuts, cuts[1:]) if a < b]
+
+
+def lap_min_priority(results: pathlib.Path, run: str) -> float:
+    replay = json.loads((results / run / "config.json").read_text())["config"]["replay"]
+    # Left out of the record at its default (core/src/config: keys added later).
+    return float(replay.get("lap_min_priority", 0.01))
+
+
+def per_run(results: pathlib.Path) -> pl.DataFrame:
+    table = ar.runs(results)
+    episodes = ar.episodes(results, table).collect()
+    rows = []
+    for run in table.iter_rows(named=True):
+        e = episodes.filter(pl.col("run") == run["run"])
+        learning = e.filter(pl.col("updates") > 0)
+        if learning.is_empty():
+            continue
+        m = lap_min_priority(results, run["run"])
+        for name, lo, hi in phase_bounds(run["episodes"], int(learning["episode"].min())):
+            s = e.filter((pl.col("episode") >= lo) & (pl.col("episode") < hi))
+            td = s["mean_abs_td"].mean()
+            rows.append({
+                "algorithm": run["algorithm"],
+                "seed": run["seed"],
+                "phase": name,
+                "phase_start": lo,
+                "mean_abs_td": td,
+                "td_over_m": td / m if run["algorithm"] == "lap" and td is not None else None,
+                "critic_loss": s["critic_loss"].mean(),
+                "priority_spread": s["priority_spread"].median(),
+                "priority_entropy": s["priority_entropy"].mean(),
+                "R_f": s["return_final"].mean(),
+            })
+    return pl.DataFrame(rows)
+
+
+def per_algorithm(runs: pl.DataFrame) -> pl.DataFrame:
+    value_columns = ["mean_abs_td", "td_over_m", "critic_loss", "priority_spread", "priority_entropy", "R_f"]
+    return (
+        runs.group_by(["algorithm", "phase", "phase_start"])
+        .agg(pl.len().alias("runs"), *[pl.col(c).median() for c in value_columns])
+        .sort(["algorithm", "phase_start"])
+        .drop("phase_start")
+    )
+
+
+def markdown(df: pl.DataFrame) -> str:
+    def cell(v):
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
+        return str(v)
+
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.iter_rows()]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    results = pathlib.Path(sys.argv[1])
+    print(markdown(per_algorithm(per_run(results))))
+
+
+if __name__ == "__main__":
+    main()
