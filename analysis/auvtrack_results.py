@@ -150,3 +150,11 @@ def sampler_statistics(lf: pl.LazyFrame, by: str) -> pl.DataFrame:
         .sort(by, "episode")
         .collect()
     )
+
+
+def markdown(df: pl.DataFrame, cell) -> str:
+    """`df` as a Markdown table: a missing value as "-", every other written by `cell` (the
+    caller's rounding)."""
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join("-" if v is None else cell(v) for v in row) + " |" for row in df.iter_rows()]
+    return "\n".join(lines)

@@ -68,17 +68,13 @@ def per_variant(runs: pl.DataFrame) -> pl.DataFrame:
 
 def markdown(df: pl.DataFrame) -> str:
     def cell(v):
-        if v is None:
-            return "-"
         if isinstance(v, float):
             return f"{v:.2f}" if abs(v) < 10 else f"{v:.0f}"
         if isinstance(v, (list, pl.Series)):
             return ", ".join(str(x) for x in v) or "-"
         return str(v)
 
-    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.iter_rows()]
-    return "\n".join(lines)
+    return ar.markdown(df, cell)
 
 
 def main() -> None:

@@ -74,15 +74,11 @@ def per_algorithm(runs: pl.DataFrame) -> pl.DataFrame:
 
 def markdown(df: pl.DataFrame) -> str:
     def cell(v):
-        if v is None:
-            return "-"
         if isinstance(v, float):
             return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
         return str(v)
 
-    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.iter_rows()]
-    return "\n".join(lines)
+    return ar.markdown(df, cell)
 
 
 def main() -> None:
