@@ -221,6 +221,7 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
     for (table, key) in [
         ("agent", "twin_critics"),
         ("train", "relabel_kappa"),
+        ("train", "spec_return"),
         ("train", "checkpoint_every"),
         ("agent", "precision"),
         ("env", "reward"),

@@ -72,6 +72,7 @@ pub struct McapRecorder {
     step_ns: u64,
     train_episodes: u64,
     train_p: f64,
+    spec_return: bool,
     eval_episodes_written: u64,
     clock_ns: u64,
 }
@@ -121,6 +122,7 @@ impl McapRecorder {
             step_ns,
             train_episodes: config.train.episodes as u64,
             train_p: config.env.p,
+            spec_return: config.train.spec_return,
             eval_episodes_written: position.eval_episodes_written,
             clock_ns: position.clock_ns,
         }
@@ -167,7 +169,11 @@ impl McapRecorder {
         };
         // In the order of `Topic`.
         let channels = [
-            channel("/episode", "auvtrack.Episode", schemas::episode())?,
+            channel(
+                "/episode",
+                "auvtrack.Episode",
+                schemas::episode(self.spec_return),
+            )?,
             channel("/eval", "auvtrack.Evaluation", schemas::evaluation())?,
             channel("/trajectory", "auvtrack.Step", schemas::step())?,
             channel("/scene", "foxglove.SceneUpdate", schemas::scene_update())?,
@@ -243,12 +249,18 @@ impl McapRecorder {
 impl Recorder for McapRecorder {
     fn episode(&mut self, r: &EpisodeRecord) -> anyhow::Result<()> {
         // The sampler's fields sit beside the others, as in episodes.parquet.
+        // The SPEC returns only where the run records them (`train.spec_return`), so that the
+        // messages of every other run are what they always were.
         let mut msg = serde_json::to_value(r)?;
-        if let Some(Value::Object(sampler)) = msg.as_object_mut().and_then(|m| m.remove("sampler"))
-        {
-            msg.as_object_mut()
-                .expect("a record is an object")
-                .extend(sampler);
+        let fields = msg.as_object_mut().expect("a record is an object");
+        if let Some(Value::Object(sampler)) = fields.remove("sampler") {
+            fields.extend(sampler);
+        }
+        // (shift_remove: `remove` would move the last field into the gap.)
+        for key in ["return_spec", "return_spec_final"] {
+            if fields.get(key).is_some_and(Value::is_null) {
+                fields.shift_remove(key);
+            }
         }
         let ns = (r.episode as u64 + 1) * self.episode_ns - 1;
         self.write(Topic::Episode, ns, &msg)

@@ -42,14 +42,16 @@ where
     Series::new(name.into(), values).into()
 }
 
-/// Writes the training curve: one row per episode, the SPEC §3 columns.
+/// Writes the training curve: one row per episode, the SPEC §3 columns, and last the returns
+/// under the SPEC reward (`return_spec`, `return_spec_final`) where the run recorded them
+/// (`train.spec_return`), so that every other run's file is what it always was.
 pub fn write_episodes(path: &Path, episodes: &[EpisodeRecord]) -> anyhow::Result<()> {
     let f = |g: fn(&EpisodeRecord) -> f64| episodes.iter().map(g).collect::<Vec<f64>>();
     let o =
         |g: fn(&EpisodeRecord) -> Option<f64>| episodes.iter().map(g).collect::<Vec<Option<f64>>>();
     let u =
         |g: fn(&EpisodeRecord) -> usize| episodes.iter().map(|e| g(e) as u64).collect::<Vec<u64>>();
-    let df = DataFrame::new_infer_height(vec![
+    let mut columns = vec![
         column("episode", u(|e| e.episode)),
         column("return", f(|e| e.return_)),
         column("return_final", f(|e| e.return_final)),
@@ -69,8 +71,12 @@ pub fn write_episodes(path: &Path, episodes: &[EpisodeRecord]) -> anyhow::Result
         column("priority_entropy", o(|e| e.sampler.priority_entropy)),
         column("updates", u(|e| e.updates)),
         column("env_steps", u(|e| e.env_steps)),
-    ])?;
-    write(path, df)
+    ];
+    if episodes.iter().any(|e| e.return_spec.is_some()) {
+        columns.push(column("return_spec", o(|e| e.return_spec)));
+        columns.push(column("return_spec_final", o(|e| e.return_spec_final)));
+    }
+    write(path, DataFrame::new_infer_height(columns)?)
 }
 
 /// Writes evaluation episodes: one row per (p, episode) with the Tables 3/4 metrics, and a last

@@ -31,32 +31,42 @@ fn object(title: &str, description: &str, props: Vec<(&str, Value)>, required: b
     o
 }
 
-/// `auvtrack.Episode`: one training episode (SPEC §3), plotted as `/episode.return`.
-pub fn episode() -> Value {
+/// `auvtrack.Episode`: one training episode (SPEC §3), plotted as `/episode.return`; with
+/// `spec_return` (`train.spec_return`) also its returns under SPEC §1's reward.
+pub fn episode(spec_return: bool) -> Value {
+    let mut fields = vec![
+        ("episode", int()),
+        ("return", num()),
+        ("return_final", num()),
+    ];
+    if spec_return {
+        fields.extend([("return_spec", num()), ("return_spec_final", num())]);
+    }
     let mut s = object(
         "auvtrack.Episode",
         "One training episode: returns, reward sums, learner and sampler state",
-        vec![
-            ("episode", int()),
-            ("return", num()),
-            ("return_final", num()),
-            ("s_pos", num()),
-            ("s_v", num()),
-            ("s_a", num()),
-            ("kappa", num()),
-            ("final_distance", num()),
-            ("critic_loss", num_or_null()),
-            ("actor_q", num_or_null()),
-            ("updates", int()),
-            ("env_steps", int()),
-            ("alpha", num_or_null()),
-            ("beta", num_or_null()),
-            ("offset_b", num_or_null()),
-            ("priority_share", num_or_null()),
-            ("mean_abs_td", num_or_null()),
-            ("priority_spread", num_or_null()),
-            ("priority_entropy", num_or_null()),
-        ],
+        [
+            fields,
+            vec![
+                ("s_pos", num()),
+                ("s_v", num()),
+                ("s_a", num()),
+                ("kappa", num()),
+                ("final_distance", num()),
+                ("critic_loss", num_or_null()),
+                ("actor_q", num_or_null()),
+                ("updates", int()),
+                ("env_steps", int()),
+                ("alpha", num_or_null()),
+                ("beta", num_or_null()),
+                ("offset_b", num_or_null()),
+                ("priority_share", num_or_null()),
+                ("mean_abs_td", num_or_null()),
+                ("priority_spread", num_or_null()),
+                ("priority_entropy", num_or_null()),
+            ],
+        ]
+        .concat(),
         true,
     );
     s["$schema"] = json!("https://json-schema.org/draft/2020-12/schema");

@@ -5,6 +5,7 @@ pub mod claims;
 pub mod comparison;
 pub mod controllers;
 pub mod decide;
+pub mod distance;
 pub mod figures;
 pub mod metrics;
 pub mod pairing;
@@ -27,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::experiment::RunState;
 use cells::cells;
 use metrics::{per_run, row, MetricSettings, RunMetrics};
-use runs::{discover, scan_episodes, RunInfo};
+use runs::{discover, scan_episodes_in, RunInfo};
 
 /// Report settings; every field is a `--set report.KEY=VALUE` key.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,6 +57,9 @@ pub struct ReportConfig {
     /// score, per algorithm and p): `KEY=VALUE` of a grid axis (`agent.precision=f32`,
     /// `replay.offset_b=1e-6`) or `variant=NAME`; empty: no such comparison.
     pub reference: String,
+    /// Also write `distance.{md,csv,tex}`: each cell trained at p = 0 against seven of the
+    /// paper's AERDPG numbers (issue 44's distance to the paper).
+    pub distance: bool,
 }
 
 impl Default for ReportConfig {
@@ -72,6 +76,7 @@ impl Default for ReportConfig {
             late_to: m.late_to,
             collapse_below: m.collapse_below,
             reference: String::new(),
+            distance: false,
         }
     }
 }
@@ -141,6 +146,15 @@ pub fn run_metrics(
     runs: &[RunInfo],
     s: MetricSettings,
 ) -> anyhow::Result<Vec<(String, RunMetrics)>> {
+    run_metrics_in(runs, s, runs::Units::Own)
+}
+
+/// [`run_metrics`] with the training returns read in `units`.
+pub fn run_metrics_in(
+    runs: &[RunInfo],
+    s: MetricSettings,
+    units: runs::Units,
+) -> anyhow::Result<Vec<(String, RunMetrics)>> {
     let done: Vec<&RunInfo> = runs
         .iter()
         .filter(|r| match r.state {
@@ -152,7 +166,7 @@ pub fn run_metrics(
     if done.is_empty() {
         return Ok(Vec::new());
     }
-    let df = per_run(scan_episodes(&done, s)?, s)?;
+    let df = per_run(scan_episodes_in(&done, s, units)?, s)?;
     (0..df.height()).map(|i| Ok(row(&df, i)?)).collect()
 }
 
@@ -301,5 +315,10 @@ pub fn report(
     md += &statistics;
     figures::learning_curves(out, &runs, cfg).context("learning-curve figure")?;
     let controllers = tables34::report(out, &runs, cfg).context("Tables 3 and 4")?;
-    Ok(md + "\n" + &controllers)
+    md = md + "\n" + &controllers;
+    if cfg.distance {
+        md += "\n";
+        md += &distance::write(out, &runs, cfg).context("the distance to the paper")?;
+    }
+    Ok(md)
 }

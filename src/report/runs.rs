@@ -96,23 +96,67 @@ fn read_meta(file: &Path) -> Result<(serde_json::Value, Config), String> {
     Ok((meta, config))
 }
 
+/// Which reward a run's training returns are read in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Units {
+    /// The run's own `env.reward` reading (`return`, `return_final`).
+    #[default]
+    Own,
+    /// SPEC §1's reward: the run's own returns under the SPEC reading, else the SPEC returns it
+    /// recorded beside them (`return_spec`, `return_spec_final`, `train.spec_return`).
+    Spec,
+}
+
+/// The columns of `run`'s `episodes.parquet` that hold its returns in `units`, or why it has
+/// none: a run of another reading made without `train.spec_return`.
+fn return_columns(run: &RunInfo, units: Units) -> anyhow::Result<(&'static str, &'static str)> {
+    let own = ("return", "return_final");
+    let Some(c) = run.config.as_ref() else {
+        return Ok(own);
+    };
+    match units {
+        Units::Own => Ok(own),
+        Units::Spec if c.env.reward.is_spec() => Ok(own),
+        Units::Spec if c.train.spec_return => Ok(("return_spec", "return_spec_final")),
+        Units::Spec => anyhow::bail!(
+            "run {} has no return under the SPEC reward: its env.reward is another reading and \
+             it was made without train.spec_return",
+            run.dir.display()
+        ),
+    }
+}
+
 /// A lazy scan of the finished runs' `episodes.parquet`, with `run`, `late_start` and
 /// `late_end` columns (the late window of each run's own length).
 pub fn scan_episodes(runs: &[&RunInfo], s: MetricSettings) -> anyhow::Result<LazyFrame> {
+    scan_episodes_in(runs, s, Units::Own)
+}
+
+/// [`scan_episodes`] with the returns in `units` (as the columns `return` and `return_final`).
+pub fn scan_episodes_in(
+    runs: &[&RunInfo],
+    s: MetricSettings,
+    units: Units,
+) -> anyhow::Result<LazyFrame> {
     let frames = runs
         .iter()
         .map(|r| {
+            let (ret, ret_final) = return_columns(r, units)?;
             let path = PlRefPath::try_from_path(&r.dir.join(run_file::EPISODES))?;
             let (a, b) = s.late_window(r.config.as_ref().map_or(0, |c| c.train.episodes));
             Ok(LazyFrame::scan_parquet(path, ScanArgsParquet::default())?
-                .select([col("episode"), col("return"), col("return_final")])
+                .select([
+                    col("episode"),
+                    col(ret).alias("return"),
+                    col(ret_final).alias("return_final"),
+                ])
                 .with_columns([
                     lit(r.id.as_str()).alias("run"),
                     lit(a as u64).alias("late_start"),
                     lit(b as u64).alias("late_end"),
                 ]))
         })
-        .collect::<PolarsResult<Vec<_>>>()?;
+        .collect::<anyhow::Result<Vec<_>>>()?;
     anyhow::ensure!(!frames.is_empty(), "no finished runs to report");
     Ok(concat(frames, UnionArgs::default())?)
 }

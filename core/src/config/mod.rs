@@ -25,6 +25,7 @@ use crate::replay::{Algorithm, ReplayConfig};
 const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("agent", "twin_critics", || Value::Bool(false)),
     ("train", "relabel_kappa", || Value::Bool(false)),
+    ("train", "spec_return", || Value::Bool(false)),
     ("agent", "precision", || Value::from("f32")),
     ("agent", "target_noise", || Value::from(0.0)),
     ("agent", "target_noise_clip", || Value::from(0.5)),
@@ -234,6 +235,12 @@ impl Config {
                 "is {}, must hold at least one batch (agent.batch_size = {})",
                 self.replay.capacity, self.agent.batch_size
             ),
+        )?;
+        check(
+            !(self.train.spec_return && self.env.reward.is_spec()),
+            "train.spec_return",
+            "is true under SPEC §1's reward (env.reward at its default), whose return already is \
+             the SPEC return; allowed: true only with another env.reward reading",
         )?;
         let pd_dt = self.eval.pd.dt;
         check(

@@ -23,6 +23,11 @@ pub struct TrainConfig {
     /// terms stored with it, instead of keeping the reward of the kappa it was collected at.
     /// Not in the paper; off by default.
     pub relabel_kappa: bool,
+    /// Also record each training episode's return under SPEC §1's reward (`return_spec` and
+    /// `return_spec_final` in `episodes.parquet` and the MCAP), for a run of another
+    /// `env.reward` reading, so that its Table 2 can be read in the paper's units (issue 44).
+    /// Off by default: the records made before it existed keep their bytes.
+    pub spec_return: bool,
     /// Write a checkpoint every N training episodes (and after the last), from which a
     /// stopped or killed run resumes bit-identically; 0: only after the last.
     pub checkpoint_every: usize,
@@ -36,6 +41,7 @@ impl Default for TrainConfig {
             updates_per_step: 1,
             trajectory_every: 100,
             relabel_kappa: false,
+            spec_return: false,
             checkpoint_every: 100,
         }
     }

@@ -14,11 +14,16 @@ pub struct EpisodeRecord {
     pub return_: f64,
     /// The stationary score R_f (at kappa_final).
     pub return_final: f64,
-    /// S_pos = sum |eta|^2.
+    /// R under SPEC §1's reward at this episode's kappa, for a run of another reading with
+    /// `train.spec_return` (None otherwise: under the SPEC reading it is `return_`).
+    pub return_spec: Option<f64>,
+    /// R_f under SPEC §1's reward (at kappa_final), where `return_spec` is recorded.
+    pub return_spec_final: Option<f64>,
+    /// S_pos = sum of the position term (SPEC: |eta|^2).
     pub s_pos: f64,
-    /// S_v = sum |eta_{t+1} - eta_t| / dt.
+    /// S_v = sum of the speed term (SPEC: |eta_{t+1} - eta_t| / dt).
     pub s_v: f64,
-    /// S_a = sum |a|^2.
+    /// S_a = sum of the action term (SPEC: |a|^2).
     pub s_a: f64,
     /// The reward weight of this episode.
     pub kappa: f64,

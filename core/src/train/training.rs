@@ -208,10 +208,13 @@ pub fn train(
             });
         }
         let sums = env.sums();
+        let spec = t.spec_return.then(|| env.spec_sums());
         let record = EpisodeRecord {
             episode,
             return_: cfg.env.episode_return(&sums, kappa),
             return_final: cfg.env.episode_return(&sums, cfg.env.kappa_final),
+            return_spec: spec.map(|s| cfg.env.episode_return(&s, kappa)),
+            return_spec_final: spec.map(|s| cfg.env.episode_return(&s, cfg.env.kappa_final)),
             s_pos: sums.position,
             s_v: sums.speed,
             s_a: sums.action,
