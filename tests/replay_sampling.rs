@@ -1,7 +1,6 @@
 //! Samplers against their exact probabilities (chi-square goodness of fit), importance
 //! weights against the formula, and priorities through FIFO wrap-around.
 
-use auvtrack::agent::CriticLoss;
 use auvtrack::replay::{
     Adaptive, AlphaSchedule, Lap, Prioritized, ReplayBuffer, ReplayConfig, Sampler, ScheduleShape,
     Uniform,
@@ -122,7 +121,7 @@ fn lap_law(m: f64) -> Vec<f64> {
 }
 
 #[test]
-fn lap_follows_floored_priorities_without_weights_and_asks_for_its_huber_loss() {
+fn lap_follows_floored_priorities_without_weights() {
     // m = 0.15 floors the four smallest |delta| (0.001 to 0.1) to one priority.
     let c = ReplayConfig {
         capacity: L,
@@ -138,8 +137,6 @@ fn lap_follows_floored_priorities_without_weights_and_asks_for_its_huber_loss() 
     assert_eq!(probs[0], probs[3]);
     assert_fits("LAP m 0.15", &counts(&mut s, 11), &probs);
     assert!(!s.weighted());
-    assert_eq!(s.loss(), CriticLoss::Huber { threshold: 0.15 });
-    assert_eq!(Uniform::new().loss(), CriticLoss::Squared);
 
     // A floor above every |delta| is uniform replay (and the chi-square test would see
     // LAP's law there if it were not).

@@ -243,6 +243,43 @@ fn the_huber_loss_gradient_matches_finite_differences_below_and_above_its_thresh
     }
 }
 
+/// With m above every |delta|, PAL is Huber below its threshold (lambda = m^alpha cancels
+/// m^alpha delta): both critics of a twin learner get the same gradients either way, which
+/// they do only if each critic's step reads its own forward pass (PAL's twin goes first).
+#[test]
+fn pal_far_above_every_td_error_gives_both_critics_hubers_gradients() {
+    let reference = Ddpg::<f64>::new(td3(0.2, 0.5, 2), &mut ChaCha8Rng::seed_from_u64(7));
+    let b = random_batch(
+        reference.config().batch_size,
+        &mut ChaCha8Rng::seed_from_u64(8),
+    );
+    let step = |loss| {
+        let mut a = reference.clone();
+        a.update(&b, None, loss, &mut ChaCha8Rng::seed_from_u64(9));
+        (
+            a.gradients().1.to_vec(),
+            a.twin_gradients().unwrap().to_vec(),
+        )
+    };
+    let m = 1e3;
+    let (huber, pal) = (
+        step(CriticLoss::Huber { threshold: m }),
+        step(CriticLoss::Pal {
+            threshold: m,
+            alpha: 0.4,
+        }),
+    );
+    for (which, (h, p)) in [("first", (&huber.0, &pal.0)), ("twin", (&huber.1, &pal.1))] {
+        assert!(h.iter().any(|g| g.abs() > 1e-6), "{which}: no gradient");
+        for (i, (g, want)) in p.iter().zip(h.iter()).enumerate() {
+            assert!(
+                (g - want).abs() <= 1e-12 * want.abs().max(1e-9),
+                "{which} critic, parameter {i}: {g} against {want}"
+            );
+        }
+    }
+}
+
 #[test]
 fn a_twin_learner_reports_the_larger_td_error_when_asked() {
     let base = td3(0.0, 0.5, 1);

@@ -50,6 +50,10 @@ pub struct AgentConfig {
     /// The large matrix products in f32 (the reference) or with bf16 inputs and f32
     /// accumulation (AMX where the CPU has it, else a bit-exact fallback).
     pub precision: crate::nn::Precision,
+    /// The critic's loss (`mse`, `huber` or `pal`, with LAP's m and alpha); unset: the
+    /// algorithm's own, MSE for DDPG, PER-DDPG and AERDPG and Huber for LAP
+    /// (`Config::critic_loss`).
+    pub critic_loss: Option<super::LossKind>,
 }
 
 /// Which critic's TD error a learner with twin critics reports, per sample.
@@ -159,6 +163,7 @@ impl Default for AgentConfig {
             policy_delay: 1,
             twin_td_error: TwinTdError::First,
             precision: crate::nn::Precision::F32,
+            critic_loss: None,
         }
     }
 }

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::packed::{adam_step, soft_update, weights as packed, NetPacks, Which};
-use super::{Batch, Critic, CriticBuffers, CriticLoss};
+use super::{Batch, BatchLoss, Critic, CriticBuffers};
 use crate::nn::{Adam, AlignedVec, Real};
 
 /// One critic's parameters with their target copy, gradients and optimiser (the layers are
@@ -48,28 +48,44 @@ impl<T: Real> CriticWeights<T> {
         }
     }
 
-    /// One descent step on mean w loss(y - Q(s, a)). `td` holds y on entry and the TD errors
-    /// y - Q(s, a) on return; the result is sum w loss(delta).
-    pub(super) fn regress(
+    /// Q(s, a) of these weights on `batch`, into `buf` (the pass [`descend`](Self::descend)
+    /// reads).
+    pub(super) fn forward(&self, critic: &Critic, buf: &mut CriticBuffers<T>, batch: &Batch<T>) {
+        let q = packed(&self.params, &self.packs, Which::Online);
+        critic.forward(q, &batch.states, &batch.actions, buf);
+    }
+
+    /// The forward pass, then the TD errors: `td` holds y on entry and y - Q(s, a) on return.
+    pub(super) fn td_errors(
+        &self,
+        critic: &Critic,
+        buf: &mut CriticBuffers<T>,
+        batch: &Batch<T>,
+        td: &mut [T],
+    ) {
+        self.forward(critic, buf, batch);
+        td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
+    }
+
+    /// One descent step on mean w loss(delta), from these weights' forward pass on `batch` in
+    /// `buf` and its TD errors `td`; returns sum w loss(delta).
+    pub(super) fn descend(
         &mut self,
         critic: &Critic,
         buf: &mut CriticBuffers<T>,
         batch: &Batch<T>,
         weights: Option<&[T]>,
-        loss_of: CriticLoss,
-        td: &mut [T],
+        batch_loss: &BatchLoss<T>,
+        td: &[T],
     ) -> f64 {
         let mut loss = 0.0;
-        let q = packed(&self.params, &self.packs, Which::Online);
-        critic.forward(q, &batch.states, &batch.actions, buf);
-        td.iter_mut().zip(buf.q()).for_each(|(td, &q)| *td -= q);
-        let batch_loss = loss_of.for_batch::<T>(td.len());
-        for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(&*td).enumerate() {
+        for (i, (dq, &delta)) in buf.q_grad_mut().iter_mut().zip(td).enumerate() {
             let w = weights.map_or(T::one(), |w| w[i]);
             let (l, grad) = batch_loss.of(delta, w);
             loss += l.as_f64();
             *dq = grad;
         }
+        let q = packed(&self.params, &self.packs, Which::Online);
         critic.backward_params(q, &batch.states, &batch.actions, buf, &mut self.grads);
         adam_step(
             &mut self.opt,

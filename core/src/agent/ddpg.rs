@@ -230,8 +230,8 @@ impl<T: Real> Ddpg<T> {
 
     /// One update on `batch` (of `batch_size` samples), the paper's Algorithm 1 lines 12-15
     /// (with TD3's three changes where `agent` asks for them). `weights` scale each sample's
-    /// loss (importance sampling; None: all ones), `loss` is the critic's (the sampler's
-    /// choice), `rng` draws the target-action noise. The TD target always bootstraps:
+    /// loss (importance sampling; None: all ones), `loss` is the critic's (`agent.critic_loss`,
+    /// resolved by `Config::critic_loss`), `rng` draws the target-action noise. The TD target always bootstraps:
     /// episodes end by a time limit, never in a terminal state.
     pub fn update(
         &mut self,
@@ -333,13 +333,27 @@ impl<T: Real> Ddpg<T> {
     /// One descent step of every critic towards y; returns the first critic's sum w loss
     /// and leaves in the TD buffer the TD errors `agent.twin_td_error` names.
     fn critic_step(&mut self, batch: &Batch<T>, weights: Option<&[T]>, loss: CriticLoss) -> f64 {
-        let (critic, buf) = (&self.critic, &mut self.critic_buf);
-        let first = self
-            .q
-            .regress(critic, buf, batch, weights, loss, &mut self.td);
+        let (critic, buf, n) = (&self.critic, &mut self.critic_buf, self.td.len());
+        // PAL's lambda reads both critics' TD errors before either descends, so the twin's
+        // forward pass comes first, and again before its own step (the two share `buf`).
+        let twin_first = loss.needs_td_errors() && self.twin.is_some();
+        if let Some(twin) = self.twin.as_mut().filter(|_| twin_first) {
+            twin.q.td_errors(critic, buf, batch, &mut twin.td);
+        }
+        self.q.td_errors(critic, buf, batch, &mut self.td);
+        let twin_td: &[T] = match &self.twin {
+            Some(twin) if twin_first => &twin.td,
+            _ => &[],
+        };
+        let batch_loss = loss.for_batch(n, &[&self.td, twin_td]);
+        let first = (self.q).descend(critic, buf, batch, weights, &batch_loss, &self.td);
         if let Some(twin) = &mut self.twin {
-            twin.q
-                .regress(critic, buf, batch, weights, loss, &mut twin.td);
+            if twin_first {
+                twin.q.forward(critic, buf, batch);
+            } else {
+                twin.q.td_errors(critic, buf, batch, &mut twin.td);
+            }
+            (twin.q).descend(critic, buf, batch, weights, &batch_loss, &twin.td);
             if self.cfg.twin_td_error == TwinTdError::Larger {
                 for (d, &d_twin) in self.td.iter_mut().zip(&twin.td) {
                     if d_twin.abs() > d.abs() {

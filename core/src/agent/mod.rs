@@ -18,4 +18,4 @@ pub use critic::{Critic, CriticBuffers};
 pub use ddpg::{update_flops, Batch, Ddpg, UpdateOutcome};
 pub use field::{policy_field, rest_state, summarise, FieldPoint, FieldSummary};
 pub use learners::{Learner, LEARNER_KEY};
-pub use loss::{BatchLoss, CriticLoss};
+pub use loss::{BatchLoss, CriticLoss, LossKind};

@@ -14,7 +14,7 @@ pub(crate) use error::check;
 pub use error::ConfigError;
 pub use keys::{learners_first, parse_setting, parse_value, set_in};
 
-use crate::agent::AgentConfig;
+use crate::agent::{AgentConfig, CriticLoss, LossKind};
 use crate::env::{EnvConfig, Pd};
 use crate::replay::{Algorithm, ReplayConfig};
 
@@ -33,6 +33,7 @@ const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("agent", "twin_td_error", || Value::from("first")),
     ("replay", "lap_alpha", || Value::from(0.4)),
     ("replay", "lap_min_priority", || Value::from(0.01)),
+    ("agent", "critic_loss", || Value::Null),
     (
         "env",
         "reward",
@@ -94,6 +95,30 @@ impl Config {
         }
     }
 
+    /// The critic's loss the spec names, or the algorithm's own: MSE for DDPG, PER-DDPG and
+    /// AERDPG, Huber for LAP (whose sampling and loss Fujimoto et al. 2020 pair).
+    pub fn critic_loss_kind(&self) -> LossKind {
+        let own = match self.algorithm {
+            Algorithm::Lap => LossKind::Huber,
+            Algorithm::Ddpg | Algorithm::PerDdpg | Algorithm::Aerdpg => LossKind::Mse,
+        };
+        self.agent.critic_loss.unwrap_or(own)
+    }
+
+    /// The critic's loss with its constants: Huber's threshold and PAL's m are
+    /// `replay.lap_min_priority`, PAL's alpha `replay.lap_alpha` (SPEC §4).
+    pub fn critic_loss(&self) -> CriticLoss {
+        let threshold = self.replay.lap_min_priority;
+        match self.critic_loss_kind() {
+            LossKind::Mse => CriticLoss::Squared,
+            LossKind::Huber => CriticLoss::Huber { threshold },
+            LossKind::Pal => CriticLoss::Pal {
+                threshold,
+                alpha: self.replay.lap_alpha,
+            },
+        }
+    }
+
     /// Environment steps before the first update: `train.learning_starts`, or the replay
     /// capacity when it is unset.
     pub fn learning_starts(&self) -> usize {
@@ -120,7 +145,14 @@ impl Config {
     /// hashes it: every key but those added later that are at their old default and the
     /// bookkeeping keys. Reading it back gives a config that computes the same run.
     pub fn recorded(&self) -> Value {
-        let mut tree = self.to_value();
+        let mut canonical = self.clone();
+        // A loss named as the algorithm's own is the run that leaves it unset.
+        canonical.agent.critic_loss = self.agent.critic_loss.filter(|_| {
+            let mut own = self.clone();
+            own.agent.critic_loss = None;
+            own.critic_loss_kind() != self.critic_loss_kind()
+        });
+        let mut tree = canonical.to_value();
         for &(table, key, default) in KEYS_ADDED_LATER {
             if let Some(Value::Object(section)) = tree.get_mut(table) {
                 if section.get(key) == Some(&default()) {
@@ -342,7 +374,8 @@ mod tests {
                 vec![Value::from(vec![128usize]), Value::from(vec![64usize, 32])]
             }
             Value::Array(_) => vec![Value::from(vec![0.5]), Value::from(vec![0.0, 1.0])],
-            Value::Null => vec![Value::from(1000)],
+            // (a count, or a loss name for `agent.critic_loss`)
+            Value::Null => vec![Value::from(1000), Value::from("huber")],
             Value::Object(_) => vec![],
         }
     }
@@ -360,8 +393,17 @@ mod tests {
             !keys.contains(&"eval.pd.dt".to_string()),
             "a recorded constant"
         );
+        // Keys valid only beside another's value: that value first.
+        let needs = |k: &str| match k {
+            "train.spec_return" => Some(("env.reward.position", Value::from("norm"))),
+            _ => None,
+        };
         for k in keys {
-            let mut c = Config::default();
+            let mut base = Config::default();
+            if let Some((key, value)) = needs(&k) {
+                base.set(key, value).unwrap();
+            }
+            let mut c = base.clone();
             let old = value_at(&c, &k);
             // The first other value the config accepts (some keys have narrow ranges).
             let new = others(&old)
@@ -375,9 +417,9 @@ mod tests {
                 _ => got == new,
             };
             assert!(same, "{k}: set {new}, read back {got}");
-            assert_ne!(c, Config::default(), "{k}: setting {new} changed nothing");
+            assert_ne!(c, base, "{k}: setting {new} changed nothing");
             c.set(&k, old).unwrap();
-            assert_eq!(c, Config::default(), "{k}: setting it back");
+            assert_eq!(c, base, "{k}: setting it back");
         }
     }
 

@@ -6,7 +6,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::{AnySampler, Sampler, SamplerState, Storage};
-use crate::agent::{Batch, CriticLoss};
+use crate::agent::Batch;
 use crate::env::State;
 
 /// A FIFO storage of transitions and its sampler `S`.
@@ -18,16 +18,13 @@ pub struct ReplayBuffer<S = AnySampler> {
     weights: Vec<f32>,
 }
 
-/// One sampled batch's slots, what the learner makes of it: importance weights where the
-/// sampler uses them, and the critic's loss.
+/// One sampled batch's slots and, where the sampler uses them, its importance weights.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample<'a> {
     /// The storage slot of each batch column.
     pub indices: &'a [usize],
     /// Importance weights, largest one; None: every weight is one.
     pub weights: Option<&'a [f32]>,
-    /// The loss the critic takes on these samples.
-    pub loss: CriticLoss,
 }
 
 impl<S: Sampler> ReplayBuffer<S> {
@@ -61,7 +58,6 @@ impl<S: Sampler> ReplayBuffer<S> {
         Sample {
             indices: &self.indices,
             weights: weighted.then_some(&self.weights[..]),
-            loss: self.sampler.loss(),
         }
     }
 

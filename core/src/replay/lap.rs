@@ -1,6 +1,6 @@
 //! LAP, loss-adjusted prioritized replay (Fujimoto, Meger and Precup 2020): `P(i) =
-//! p_i^alpha / sum_j p_j^alpha` with `p_i = max(|delta_i|, m)`, no importance weights, and the
-//! critic's loss Huber with threshold m. Where |delta| <= m every slot weighs the same and the
+//! p_i^alpha / sum_j p_j^alpha` with `p_i = max(|delta_i|, m)`, no importance weights, and (by
+//! default, `agent.critic_loss`, a step of the learner) the critic's loss Huber with threshold m. Where |delta| <= m every slot weighs the same and the
 //! loss is half the squared error: uniform replay of the mean squared error. Above m a slot
 //! is drawn by |delta|^alpha while its gradient is capped at m, the paper's pairing of
 //! sampling and loss that removes PER's bias without importance weights.
@@ -15,13 +15,11 @@ use rand::{Rng, RngExt};
 
 use super::priorities::{Priorities, RawPriority};
 use super::{spread_and_entropy, ReplayConfig, Sampler, SamplerState, TdMeter};
-use crate::agent::CriticLoss;
 
 /// The LAP sampler: the shared priorities floored at m, drawn independently per slot.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Lap {
     priorities: Priorities,
-    min_priority: f64,
     td: TdMeter,
 }
 
@@ -33,7 +31,6 @@ impl Lap {
         };
         Self {
             priorities: Priorities::new(cfg.capacity, cfg.lap_alpha, rule),
-            min_priority: cfg.lap_min_priority,
             td: TdMeter::default(),
         }
     }
@@ -58,12 +55,6 @@ impl Sampler for Lap {
             } else {
                 rng.random_range(0..len)
             };
-        }
-    }
-
-    fn loss(&self) -> CriticLoss {
-        CriticLoss::Huber {
-            threshold: self.min_priority,
         }
     }
 

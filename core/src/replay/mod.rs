@@ -1,7 +1,7 @@
 //! One FIFO transition storage and the samplers layered on it: the paper's three, uniform
 //! (DDPG), prioritized (PER-DDPG) and adaptive (AERDPG), and LAP. A sampler overrides only
-//! how slots are drawn, how they are weighted, which loss the critic takes and how
-//! priorities follow the TD errors; a new one is one file implementing [`Sampler`].
+//! how slots are drawn, how they are weighted and how priorities follow the TD errors (the
+//! critic's loss is the learner's, `agent.critic_loss`); a new one is one file implementing [`Sampler`].
 
 mod adaptive;
 mod buffer;
@@ -25,8 +25,6 @@ pub use uniform::Uniform;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-
-use crate::agent::CriticLoss;
 
 /// The three algorithms of the paper, one learner and three ways to sample its replay, and
 /// LAP, a fourth way (not in the paper). Named after the paper's DDPG learner; with another
@@ -154,10 +152,6 @@ pub trait Sampler {
     /// The importance weights of the slots `indices` just drawn from `0..len`, the largest
     /// one (called only when [`weighted`](Self::weighted)).
     fn importance_weights(&self, _len: usize, _indices: &[usize], _weights: &mut [f32]) {}
-    /// The loss the critic takes on the sampled TD errors.
-    fn loss(&self) -> CriticLoss {
-        CriticLoss::Squared
-    }
     /// The learner's new TD errors for the slots just sampled.
     fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]);
     /// Called before 0-based training episode `episode`.
@@ -212,9 +206,6 @@ impl Sampler for AnySampler {
     }
     fn importance_weights(&self, len: usize, indices: &[usize], weights: &mut [f32]) {
         self.inner().importance_weights(len, indices, weights)
-    }
-    fn loss(&self) -> CriticLoss {
-        self.inner().loss()
     }
     fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]) {
         self.inner_mut().update_priorities(indices, td_errors)

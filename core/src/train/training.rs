@@ -128,6 +128,7 @@ pub fn train(
     let mut env = TrackingEnv::new(cfg.env.clone());
     let mut batch = Batch::zeros(a.batch_size);
     let mut trajectory = Vec::new();
+    let loss = cfg.critic_loss();
 
     // 2: for each episode
     for episode in s.next_episode..t.episodes {
@@ -173,12 +174,9 @@ pub fn train(
                             *r = (a.reward_scale * reward) as f32;
                         }
                     }
-                    let out = s.agent.update(
-                        &batch,
-                        sample.weights,
-                        sample.loss,
-                        &mut s.target_noise_rng,
-                    );
+                    let out = s
+                        .agent
+                        .update(&batch, sample.weights, loss, &mut s.target_noise_rng);
                     if !out.critic_loss.is_finite() {
                         let what =
                             format!("critic loss {} at update {}", out.critic_loss, s.updates);

@@ -74,7 +74,7 @@ fn learner(cfg: &Config) -> (Ddpg<f32>, Batch<f32>) {
 pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, Vec<f64>) {
     let _fp = FlushDenormals::enable();
     let (mut agent, batch) = learner(cfg);
-    let loss = cfg.algorithm.sampler(&cfg.replay, 1).loss();
+    let loss = cfg.critic_loss();
     let mut noise = stream(cfg.seed, Stream::TargetNoise);
     for _ in 0..500 {
         black_box(agent.update(&batch, None, loss, &mut noise).critic_loss);
