@@ -96,7 +96,9 @@ reports: build
 	report sb3-crosscheck --set report.late_from=0.667; \
 	report reward-readings --set report.reference=variant=spec; \
 	report sound-learners; \
-	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25
+	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
+	report fidelity --with $(RESULTS)/table2 --only env.p=0 --only algorithm=aerdpg --set report.distance=true; \
+	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25
 
 # The ablations of the notebooks: quick (tens of minutes) and smoke (CI) sizes.
 ablations: build

@@ -4,11 +4,13 @@
 
 use std::path::Path;
 
+use sha2::{Digest, Sha256};
+
 use super::controllers::{evaluated, Group};
 use super::metrics::RunMetrics;
 use super::paper;
 use super::runs::{RunInfo, Units};
-use super::stats::mean;
+use super::stats::{bootstrap, mean, percentile_interval, Resampled, Resamples};
 use super::table::{pretty, raw, Columns, Table};
 use super::{run_metrics_in, ReportConfig};
 use crate::replay::Algorithm;
@@ -50,72 +52,92 @@ pub fn distance(ours: &[Option<f64>], paper: &[f64]) -> Option<f64> {
     logs.map(|l: Vec<f64>| mean(&l))
 }
 
-/// Table 3's four numbers of a cell's seeds: the mean over seeds of each, a seed that never
-/// settles on an axis counting `never_settled` seconds there.
-fn table3_numbers(reports: &[&ControllerReport], never_settled: f64) -> [Option<f64>; 4] {
-    let over = |f: &dyn Fn(&ControllerReport) -> Option<f64>| {
-        let v: Vec<f64> = reports.iter().filter_map(|r| f(r)).collect();
-        (!v.is_empty()).then(|| mean(&v))
-    };
+/// One seed's numbers: Table 3's four, a seed that never settles on an axis counting the
+/// episode's length there (its steady-state error is then none); Table 2's three in the run's
+/// own reward and under the SPEC reward, a run that never reached the threshold counting its
+/// length (none: not trained, or not recorded).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SeedNumbers {
+    table3: [Option<f64>; 4],
+    own: [Option<f64>; 3],
+    spec: [Option<f64>; 3],
+}
+
+impl Resampled for SeedNumbers {
+    fn feed(&self, hasher: &mut Sha256) {
+        for v in self.table3.iter().chain(&self.own).chain(&self.spec) {
+            hasher.update([u8::from(v.is_some())]);
+            hasher.update(v.unwrap_or(0.0).to_bits().to_le_bytes());
+        }
+    }
+}
+
+/// Table 3's four numbers of one seed's actor.
+fn table3_of(r: &ControllerReport, never_settled: f64) -> [Option<f64>; 4] {
     [
-        over(&|r| Some(r.settling_time_y.unwrap_or(never_settled))),
-        over(&|r| r.steady_state_error_y),
-        over(&|r| Some(r.settling_time_z.unwrap_or(never_settled))),
-        over(&|r| r.steady_state_error_z),
+        Some(r.settling_time_y.unwrap_or(never_settled)),
+        r.steady_state_error_y,
+        Some(r.settling_time_z.unwrap_or(never_settled)),
+        r.steady_state_error_z,
     ]
 }
 
-/// Table 2's three numbers of a cell's runs: the mean over seeds of the average reward, of the
-/// reward variance and of the episodes to the threshold, a run that never reached it counting
-/// its length (as a seed that never settles counts the episode's).
-fn table2_numbers(metrics: &[&RunMetrics]) -> [Option<f64>; 3] {
-    let over = |f: &dyn Fn(&RunMetrics) -> f64| {
-        let v: Vec<f64> = metrics.iter().map(|m| f(m)).collect();
+/// Table 2's three numbers of one run.
+fn table2_of(m: &RunMetrics) -> [Option<f64>; 3] {
+    let episodes = m.episodes_to_threshold.unwrap_or(m.episodes);
+    [
+        Some(m.average_reward),
+        Some(m.reward_variance),
+        Some(episodes as f64),
+    ]
+}
+
+/// Each number's mean over the seeds that have it.
+fn mean_of<const N: usize>(
+    seeds: &[SeedNumbers],
+    f: fn(&SeedNumbers) -> [Option<f64>; N],
+) -> [Option<f64>; N] {
+    std::array::from_fn(|i| {
+        let v: Vec<f64> = seeds.iter().filter_map(|s| f(s)[i]).collect();
         (!v.is_empty()).then(|| mean(&v))
+    })
+}
+
+/// The distances of a cell's seeds: over Table 3's numbers, over all seven in the own
+/// reward, and over all seven under the SPEC reward.
+fn distances(seeds: &[SeedNumbers]) -> [Option<f64>; 3] {
+    let paper = paper_numbers();
+    let table3 = mean_of(seeds, |s| s.table3);
+    let seven = |table2: [Option<f64>; 3]| -> Vec<Option<f64>> {
+        table3.iter().chain(&table2).copied().collect()
     };
     [
-        over(&|m| m.average_reward),
-        over(&|m| m.reward_variance),
-        over(&|m| m.episodes_to_threshold.unwrap_or(m.episodes) as f64),
+        distance(&table3, &paper[..TABLE3_NUMBERS]),
+        distance(&seven(mean_of(seeds, |s| s.own)), &paper),
+        distance(&seven(mean_of(seeds, |s| s.spec)), &paper),
     ]
+}
+
+/// The distance taken, in the cell's own reward: under another reading, the paper's rewards,
+/// had it used that reading, are that reading's returns.
+fn taken(seeds: &[SeedNumbers]) -> Option<f64> {
+    distances(seeds)[1]
 }
 
 /// One row: a cell's actors (or the PD, or the paper's AERDPG) and its numbers.
 struct Row {
     label: String,
-    seeds: usize,
+    seeds: Vec<SeedNumbers>,
     /// Seeds whose actor settles on both axes (in at least one evaluation episode).
     settle: usize,
-    table3: [Option<f64>; 4],
-    /// Table 2's numbers in the run's own reward and under the SPEC reward (None: not
-    /// trained, or not recorded).
-    own: [Option<f64>; 3],
-    spec: [Option<f64>; 3],
+    /// The paper's row (one pseudo-seed holding its numbers).
+    paper: bool,
     /// Whether the cell's own reward is the SPEC reward.
     spec_reading: bool,
-}
-
-impl Row {
-    fn numbers(&self, table2: &[Option<f64>; 3]) -> Vec<Option<f64>> {
-        self.table3.iter().chain(table2).copied().collect()
-    }
-
-    /// The distances over Table 3's numbers, over all seven in the own reward, and over all
-    /// seven under the SPEC reward.
-    fn distances(&self) -> [Option<f64>; 3] {
-        let paper = paper_numbers();
-        [
-            distance(&self.table3, &paper[..TABLE3_NUMBERS]),
-            distance(&self.numbers(&self.own), &paper),
-            distance(&self.numbers(&self.spec), &paper),
-        ]
-    }
-
-    /// The distance taken: in the cell's own reward. Under another reading, the paper's
-    /// rewards, had it used that reading, are that reading's returns.
-    fn taken(&self) -> Option<f64> {
-        self.distances()[1]
-    }
+    /// The taken distance's interval over seeds, and its difference from the chosen cell's
+    /// (this one's less the chosen's), where they apply.
+    interval: Option<(f64, f64)>,
+    over_chosen: Option<(f64, f64)>,
 }
 
 /// The row of a group of evaluated actors, with the training metrics of their runs.
@@ -125,16 +147,17 @@ fn group_row(
     spec: &[(String, RunMetrics)],
     never_settled: f64,
 ) -> Row {
-    let reports: Vec<&ControllerReport> = g.seeds.iter().map(|e| &e.report).collect();
-    let of = |metrics: &[(String, RunMetrics)]| -> [Option<f64>; 3] {
-        let m: Vec<&RunMetrics> = g
-            .seeds
-            .iter()
-            .filter_map(|e| e.run.as_ref())
-            .filter_map(|r| metrics.iter().find(|(id, _)| *id == r.id).map(|(_, m)| m))
-            .collect();
-        table2_numbers(&m)
+    let of = |metrics: &[(String, RunMetrics)], run: Option<&RunInfo>| -> [Option<f64>; 3] {
+        let m = run.and_then(|r| metrics.iter().find(|(id, _)| *id == r.id));
+        m.map_or([None; 3], |(_, m)| table2_of(m))
     };
+    let seeds = (g.seeds.iter())
+        .map(|e| SeedNumbers {
+            table3: table3_of(&e.report, never_settled),
+            own: of(own, e.run.as_ref()),
+            spec: of(spec, e.run.as_ref()),
+        })
+        .collect();
     let spec_reading = g
         .seeds
         .iter()
@@ -142,20 +165,52 @@ fn group_row(
         .all(|r| r.config.as_ref().is_some_and(|c| c.env.reward.is_spec()));
     Row {
         label: g.label.clone(),
-        seeds: g.seeds.len(),
-        settle: reports
-            .iter()
-            .filter(|r| r.settling_time_y.is_some() && r.settling_time_z.is_some())
+        seeds,
+        settle: (g.seeds.iter())
+            .filter(|e| e.report.settling_time_y.is_some() && e.report.settling_time_z.is_some())
             .count(),
-        table3: table3_numbers(&reports, never_settled),
-        own: of(own),
-        spec: of(spec),
+        paper: false,
         spec_reading,
+        interval: None,
+        over_chosen: None,
     }
 }
 
+/// The row of the paper's AERDPG.
+fn paper_row() -> Row {
+    let p = paper_numbers().map(Some);
+    Row {
+        label: "AERDPG (paper)".into(),
+        seeds: vec![SeedNumbers {
+            table3: [p[0], p[1], p[2], p[3]],
+            own: [p[4], p[5], p[6]],
+            spec: [p[4], p[5], p[6]],
+        }],
+        settle: 0,
+        paper: true,
+        spec_reading: true,
+        interval: None,
+        over_chosen: None,
+    }
+}
+
+/// The percentile interval of `statistic` over `reps` resamples of the seeds of `cells`
+/// (each cell's on its own), or None where it has no value.
+fn interval(
+    cells: &[&[SeedNumbers]],
+    cfg: &ReportConfig,
+    statistic: impl Fn(&[Vec<SeedNumbers>]) -> Option<f64>,
+) -> Option<(f64, f64)> {
+    let reps = cfg.resamples(Resamples::Table);
+    let stats = bootstrap(cells, reps, cfg.bootstrap_seed, |s| {
+        statistic(s).unwrap_or(f64::NAN)
+    });
+    let (lo, hi) = percentile_interval(&stats, cfg.confidence);
+    (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+}
+
 /// The table of the rows.
-fn table(rows: &[Row]) -> Table {
+fn table(rows: &[Row], confidence: f64) -> Table {
     let num = |v: Option<f64>, digits: usize| (pretty(v, digits), vec![raw(v)]);
     let mut columns = Columns::new()
         .column("controller", &["controller"], |r: &Row| {
@@ -165,19 +220,20 @@ fn table(rows: &[Row]) -> Table {
             "seeds (settling on both axes)",
             &["seeds", "settle"],
             |r: &Row| {
-                let text = if r.seeds == 0 {
+                let text = if r.paper {
                     String::new()
                 } else {
-                    format!("{} ({})", r.seeds, r.settle)
+                    format!("{} ({})", r.seeds.len(), r.settle)
                 };
-                (text, vec![r.seeds.to_string(), r.settle.to_string()])
+                let seeds = if r.paper { 0 } else { r.seeds.len() };
+                (text, vec![seeds.to_string(), r.settle.to_string()])
             },
         );
     let digits = [3, 4, 3, 4];
     for (i, name) in NAMES[..TABLE3_NUMBERS].iter().enumerate() {
         let csv = format!("number_{}", i + 1);
         columns = columns.column(*name, &[csv.as_str()], move |r: &Row| {
-            num(r.table3[i], digits[i])
+            num(mean_of(&r.seeds, |s| s.table3)[i], digits[i])
         });
     }
     for (units, csv_units) in [("own reward", "own"), ("SPEC reward", "spec")] {
@@ -185,19 +241,46 @@ fn table(rows: &[Row]) -> Table {
             let header = format!("{name}, {units}");
             let csv = format!("number_{}_{csv_units}", TABLE3_NUMBERS + i + 1);
             columns = columns.column(header, &[csv.as_str()], move |r: &Row| {
-                let v = if csv_units == "own" { r.own } else { r.spec };
-                num(v[i], [3, 1, 0][i])
+                let of: fn(&SeedNumbers) -> [Option<f64>; 3] = if csv_units == "own" {
+                    |s| s.own
+                } else {
+                    |s| s.spec
+                };
+                num(mean_of(&r.seeds, of)[i], [3, 1, 0][i])
             });
         }
     }
-    let headers = [
-        ("distance, Table 3", "distance_table3"),
-        ("distance, own reward", "distance_own"),
-        ("distance, SPEC reward", "distance_spec"),
-    ];
-    for (i, (header, csv)) in headers.into_iter().enumerate() {
-        columns = columns.column(header, &[csv], move |r: &Row| num(r.distances()[i], 3));
-    }
+    columns = columns.column("distance, Table 3", &["distance_table3"], |r: &Row| {
+        num(distances(&r.seeds)[0], 3)
+    });
+    let pct = format!("{:.0} %", 100.0 * confidence);
+    let with_interval = |v: Option<f64>, i: Option<(f64, f64)>| {
+        let text = match i {
+            Some((lo, hi)) => format!("{} [{lo:.3}, {hi:.3}]", pretty(v, 3)),
+            None => pretty(v, 3),
+        };
+        let (lo, hi) = (i.map(|i| i.0), i.map(|i| i.1));
+        (text, vec![raw(v), raw(lo), raw(hi)])
+    };
+    columns = columns.column(
+        format!("distance, own reward [{pct} CI]"),
+        &["distance_own", "distance_own_lo", "distance_own_hi"],
+        move |r: &Row| with_interval(distances(&r.seeds)[1], r.interval),
+    );
+    columns = columns.column("distance, SPEC reward", &["distance_spec"], |r: &Row| {
+        num(distances(&r.seeds)[2], 3)
+    });
+    columns = columns.column(
+        format!("less the chosen's [{pct} CI]"),
+        &["over_chosen_lo", "over_chosen_hi"],
+        |r: &Row| match r.over_chosen {
+            Some((lo, hi)) => (
+                format!("[{lo:.3}, {hi:.3}]"),
+                vec![raw(Some(lo)), raw(Some(hi))],
+            ),
+            None => (String::new(), vec![String::new(), String::new()]),
+        },
+    );
     columns.table(rows)
 }
 
@@ -235,46 +318,68 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
         .iter()
         .map(|g| group_row(g, &own, &spec, never_settled))
         .collect();
-    let paper = paper_numbers();
-    let paper_table2 = [Some(paper[4]), Some(paper[5]), Some(paper[6])];
-    rows.push(Row {
-        label: "AERDPG (paper)".into(),
-        seeds: 0,
-        settle: 0,
-        table3: [paper[0], paper[1], paper[2], paper[3]].map(Some),
-        own: paper_table2,
-        spec: paper_table2,
-        spec_reading: true,
-    });
-    let chosen = rows[..rows.len() - 1]
-        .iter()
-        .filter_map(|r| r.taken().map(|d| (d, r)))
-        .min_by(|a, b| a.0.total_cmp(&b.0));
+    let chosen = (0..rows.len())
+        .filter_map(|i| taken(&rows[i].seeds).map(|d| (d, i)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, i)| i);
+    let chosen_seeds = chosen.map(|i| rows[i].seeds.clone());
+    for (i, row) in rows.iter_mut().enumerate() {
+        if row.seeds.len() < 2 || taken(&row.seeds).is_none() {
+            continue;
+        }
+        row.interval = interval(&[&row.seeds], cfg, |s| taken(&s[0]));
+        if let Some(best) = chosen_seeds
+            .as_ref()
+            .filter(|best| Some(i) != chosen && best.len() >= 2)
+        {
+            row.over_chosen = interval(&[&row.seeds, best], cfg, |s| {
+                Some(taken(&s[0])? - taken(&s[1])?)
+            });
+        }
+    }
+    rows.push(paper_row());
     let intro = format!(
         "# The distance to the paper\n\n\
          Each cell trained at p = 0 beside the PD and the paper's AERDPG: seven of AERDPG's numbers and the mean |ln(ours / paper)| \
          over them (0: the paper's numbers; ln 2 = 0.693: every number off by a factor of two). Table 3: the mean over seeds of the \
          sway and heave settling time (a seed that never settles on an axis counts the episode's {never_settled} s) and steady-state \
-         error, {} evaluation episodes per seed. Table 2: the mean over seeds of the average reward and reward variance ({}) and of \
-         the episodes to a trailing mean of {} (a run that never reaches it counts its length), in the run's own reward and under \
-         the SPEC reward.\n\n",
+         error (of the seeds that settle), {} evaluation episodes per seed. Table 2: the mean over seeds of the average reward and \
+         reward variance ({}) and of the episodes to a trailing mean of {} (a run that never reaches it counts its length), in the \
+         run's own reward and under the SPEC reward. The intervals resample each cell's seeds ({} resamples): the distance's, and \
+         that of its difference from the chosen cell's (above 0: the choice is decided against this cell).\n\n",
         base.eval.episodes,
         cfg.late_stage_text(&[base.train.episodes]),
         cfg.threshold,
+        cfg.resamples(Resamples::Table),
     );
-    let mut t = table(&rows);
+    let mut t = table(&rows, cfg.confidence);
     t.notes = match chosen {
-        Some((d, r)) => {
+        Some(i) => {
+            let r = &rows[i];
+            let d = distances(&r.seeds);
             let other = if r.spec_reading {
                 String::new()
             } else {
-                format!(" (under the SPEC reward: {})", pretty(r.distances()[2], 3))
+                format!(" (under the SPEC reward: {})", pretty(d[2], 3))
+            };
+            let undecided: Vec<&str> = (rows.iter())
+                .filter(|o| o.over_chosen.is_some_and(|(lo, _)| lo <= 0.0))
+                .map(|o| o.label.as_str())
+                .collect();
+            let compared = rows.iter().any(|o| o.over_chosen.is_some());
+            let decided = if !compared {
+                "no difference from it has an interval yet (both cells need two seeds)".to_string()
+            } else if undecided.is_empty() {
+                "decided against every other cell (each difference's interval lies above 0)"
+                    .to_string()
+            } else {
+                format!("not decided against {}", undecided.join(", "))
             };
             format!(
                 "\nThe distance taken is in each cell's own reward: had the paper used another reading of the reward, its Table 2 \
-                 would give that reading's returns. Smallest: **{}**, {}{other}.\n",
+                 would give that reading's returns. Smallest: **{}**, {}{other}; {decided}.\n",
                 r.label,
-                pretty(Some(d), 3)
+                pretty(d[1], 3)
             )
         }
         None => "\nNo cell has all seven numbers yet.\n".into(),
@@ -341,8 +446,6 @@ mod tests {
         };
         let settled = report(Some(3.0), Some(2.0), Some(0.01), Some(0.02));
         let never = report(None, Some(4.0), Some(0.03), None);
-        let t3 = table3_numbers(&[&settled, &never], 20.0);
-        assert_eq!(t3, [Some(11.5), Some(0.02), Some(3.0), Some(0.02)]);
         let m = |episodes_to_threshold, reward| RunMetrics {
             average_reward: reward,
             reward_variance: 40.0,
@@ -353,9 +456,55 @@ mod tests {
             episodes_to_threshold_raw: None,
         };
         let (a, b) = (m(Some(600), -20.0), m(None, -30.0));
+        let seeds = [
+            SeedNumbers {
+                table3: table3_of(&settled, 20.0),
+                own: table2_of(&a),
+                spec: [None; 3],
+            },
+            SeedNumbers {
+                table3: table3_of(&never, 20.0),
+                own: table2_of(&b),
+                spec: [None; 3],
+            },
+        ];
         assert_eq!(
-            table2_numbers(&[&a, &b]),
+            mean_of(&seeds, |s| s.table3),
+            [Some(11.5), Some(0.02), Some(3.0), Some(0.02)]
+        );
+        assert_eq!(
+            mean_of(&seeds, |s| s.own),
             [Some(-25.0), Some(40.0), Some(1300.0)]
         );
+        // No SPEC-reward numbers: a distance in the own reward only.
+        let d = distances(&seeds);
+        assert!(d[0].is_some() && d[1].is_some() && d[2].is_none());
+    }
+
+    /// The interval over seeds holds the distance of every resample, so it spans the seeds'
+    /// own distances when they differ and collapses when they agree.
+    #[test]
+    fn the_interval_resamples_the_seeds() {
+        let p = paper_numbers();
+        let seed = |f: f64| SeedNumbers {
+            table3: [p[0] * f, p[1], p[2], p[3]].map(Some),
+            own: [p[4], p[5], p[6]].map(Some),
+            spec: [None; 3],
+        };
+        let cfg = ReportConfig {
+            bootstrap_reps: 2000,
+            ..ReportConfig::default()
+        };
+        let same = [seed(2.0), seed(2.0), seed(2.0)];
+        let (lo, hi) = interval(&[&same], &cfg, |s| taken(&s[0])).unwrap();
+        assert!((lo - 2f64.ln() / 7.0).abs() < 1e-12 && (hi - lo).abs() < 1e-12);
+        let mixed = [seed(1.0), seed(4.0), seed(1.0), seed(4.0)];
+        let (lo, hi) = interval(&[&mixed], &cfg, |s| taken(&s[0])).unwrap();
+        // All-1 and all-4 resamples bound it: 0 and ln 4 / 7; the mean of the two is 2.5.
+        assert!(
+            lo >= 0.0 && hi <= 4f64.ln() / 7.0 + 1e-12 && lo < hi,
+            "{lo} {hi}"
+        );
+        assert!((taken(&mixed).unwrap() - 2.5f64.ln() / 7.0).abs() < 1e-12);
     }
 }
