@@ -231,6 +231,8 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
         ("agent", "twin_td_error"),
         ("replay", "lap_alpha"),
         ("replay", "lap_min_priority"),
+        ("agent", "critic_loss"),
+        ("env", "current"),
     ] {
         before[table].as_object_mut().unwrap().remove(key);
     }

@@ -34,6 +34,7 @@ const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("replay", "lap_alpha", || Value::from(0.4)),
     ("replay", "lap_min_priority", || Value::from(0.01)),
     ("agent", "critic_loss", || Value::Null),
+    ("env", "current", || serde_json::json!([0.0, 0.0])),
     (
         "env",
         "reward",

@@ -57,6 +57,9 @@ pub struct EnvConfig {
     /// The form of each reward term (issue 34); the default is SPEC §1's reading. Last: the
     /// recorded config drops it at its default, and a last key leaves the others in place.
     pub reward: RewardReading,
+    /// A constant water current (m/s, ground frame, SPEC §5): the drag and lift act on the
+    /// velocity relative to the water. Zero by default, which the recorded config drops.
+    pub current: [f64; 2],
 }
 
 impl Default for EnvConfig {
@@ -87,6 +90,7 @@ impl Default for EnvConfig {
             kappa_final: 0.5,
             kappa_ramp_episodes: 200,
             reward: RewardReading::SPEC,
+            current: [0.0, 0.0],
         }
     }
 }
@@ -113,6 +117,11 @@ impl EnvConfig {
         )?;
         check(self.sigma_obs >= 0.0, "env.sigma_obs", "must be >= 0")?;
         check(
+            self.current.iter().all(|c| c.is_finite()),
+            "env.current",
+            "must be finite (m/s, [sway, heave])",
+        )?;
+        check(
             self.target_speed_max >= 0.0,
             "env.target_speed_max",
             "must be >= 0",
@@ -135,6 +144,23 @@ impl EnvConfig {
             return self.kappa_final;
         }
         self.kappa_final * (episode as f64 / self.kappa_ramp_episodes as f64).min(1.0)
+    }
+
+    /// The thrust (N, per axis) that holds the AUV still against the current: minus the drag
+    /// and lift on the water's velocity relative to it, `-(Z_ww (-c)|c| + Z_uw u (-c))` (SPEC §5;
+    /// 13.8 N at 0.2 m/s). Heave has no lift term without `include_heave_uw`.
+    pub fn station_keeping_force(&self) -> [f64; 2] {
+        let lift = [true, self.include_heave_uw].map(|on| {
+            if on {
+                self.z_uw * self.surge_speed
+            } else {
+                0.0
+            }
+        });
+        std::array::from_fn(|i| {
+            let v_r = -self.current[i];
+            -(self.z_ww * v_r * v_r.abs() + lift[i] * v_r)
+        })
     }
 
     /// Effective mass M = m - Z_wdot (kg).

@@ -132,11 +132,13 @@ impl TrackingEnv {
         let dt = cfg.dt;
         let a = Vector2::new(action[0].clamp(-1.0, 1.0), action[1].clamp(-1.0, 1.0));
 
-        // 1-3: acceleration from the old velocity, then semi-implicit Euler.
+        // 1-3: acceleration from the old velocity relative to the water (SPEC §5: the current
+        // is constant, so d v_r / dt = d vel / dt; at zero current v_r is vel, bit for bit),
+        // then semi-implicit Euler on the ground velocity.
         let force = Vector2::new(cfg.force_max_y * a.x, cfg.force_max_z * a.y);
         let lift = cfg.z_uw * cfg.surge_speed;
         let lift = Vector2::new(lift, if cfg.include_heave_uw { lift } else { 0.0 });
-        let v = self.auv_vel;
+        let v = self.auv_vel - Vector2::from(cfg.current);
         let drag = Vector2::new(cfg.z_ww * v.x * v.x.abs(), cfg.z_ww * v.y * v.y.abs());
         let acc = (drag + lift.component_mul(&v) + force) * self.inv_mass;
         self.auv_vel += acc * dt;
