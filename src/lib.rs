@@ -14,3 +14,4 @@ pub mod experiment;
 pub mod fsutil;
 pub mod record;
 pub mod report;
+pub mod robustness;

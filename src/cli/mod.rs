@@ -7,6 +7,7 @@ mod inspect;
 mod policy;
 mod report;
 mod reward_probe;
+mod robustness;
 mod submit;
 mod train;
 mod verify;
@@ -49,6 +50,9 @@ enum Command {
     Verify(verify::VerifyArgs),
     /// Under each reading of the reward's terms: does closing a small offset pay against holding it?
     RewardProbe(reward_probe::RewardProbeArgs),
+    /// Score the PD and every sealed run of some experiments over perturbations of the
+    /// environment (currents, coefficients, speed, thrust, noise) on common episodes.
+    Robustness(robustness::RobustnessArgs),
 }
 
 /// A usage error: a bad flag value or config key (exit code 2).
@@ -163,5 +167,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Submit(args) => submit::run(args),
         Command::Verify(args) => verify::run(args),
         Command::RewardProbe(args) => reward_probe::run(args),
+        Command::Robustness(args) => robustness::run_command(args),
     }
 }
