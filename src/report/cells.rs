@@ -9,6 +9,10 @@ use super::runs::RunInfo;
 use crate::agent::Learner;
 use crate::replay::Algorithm;
 
+/// The name of Table 3's column of each actor's return under the SPEC reward (issue 34),
+/// which [`readings_note`] points to.
+pub const SPEC_RETURN_COLUMN: &str = "return under the SPEC reward";
+
 /// A sentence for the tables that set runs of different reward readings (`env.reward`) side
 /// by side, with a leading space to follow a sentence; "" where all runs share one reading. A
 /// return is in its own run's reward, so levels, the threshold and comparisons of scores do
@@ -25,7 +29,7 @@ pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> String 
             " The runs differ in their reward reading (`env.reward`): each return, score and threshold here is in \
              its own run's reward, so cells of different readings do not compare by them; where there is a Table 3, \
              its \"{}\" scores every actor under one reward.",
-            super::tables34::SPEC_RETURN_COLUMN
+            SPEC_RETURN_COLUMN
         )
     }
 }
@@ -315,105 +319,6 @@ pub fn axis_value(key: &CellKey, name: &str) -> String {
         .iter()
         .find(|(n, _)| n == name)
         .map_or("-".into(), |(_, v)| v.to_string())
-}
-
-/// The leading columns of a per-cell table: the algorithm (unless left out), p (unless the
-/// table aggregates over it), every grid axis whose value differs between the cells, and the
-/// variant if there are any.
-pub struct CellColumns {
-    algorithm: bool,
-    p: bool,
-    axes: Vec<String>,
-    variants: bool,
-    /// The cells learn with both learners: the CSV names each cell's (the Markdown's
-    /// algorithm label does already, `TD3 + PER`).
-    learners: bool,
-}
-
-impl CellColumns {
-    /// The columns that tell `keys` apart, with or without the algorithm.
-    pub fn of(keys: &[&CellKey], algorithm: bool) -> Self {
-        let (axes, variants) = varying_axes(keys);
-        Self {
-            algorithm,
-            p: true,
-            axes,
-            variants,
-            learners: keys.iter().any(|k| !k.same_learner(keys[0])),
-        }
-    }
-
-    /// The same columns without p, for a table of settings aggregated over it.
-    pub fn without_p(self) -> Self {
-        Self { p: false, ..self }
-    }
-
-    fn names(&self, variant: bool, learner: bool) -> Vec<String> {
-        let mut h: Vec<String> = Vec::new();
-        if learner {
-            h.push("learner".into());
-        }
-        if self.algorithm {
-            h.push("algorithm".into());
-        }
-        if self.p {
-            h.push("p".into());
-        }
-        h.extend(self.axes.iter().cloned());
-        if variant {
-            h.push("variant".into());
-        }
-        h
-    }
-
-    /// Headers of the Markdown and LaTeX table.
-    pub fn headers(&self) -> Vec<String> {
-        self.names(self.variants, false)
-    }
-
-    /// Headers of the CSV (the variant column always, so that every CSV has the same shape;
-    /// the learner where the cells have both).
-    pub fn csv_headers(&self) -> Vec<String> {
-        self.names(true, self.learners)
-    }
-
-    fn values(&self, key: &CellKey, p: f64, label: bool, variant: bool) -> Vec<String> {
-        let mut v: Vec<String> = Vec::new();
-        if !label && self.learners {
-            v.push(key.learner_name().to_string());
-        }
-        if self.algorithm {
-            v.push(if label {
-                key.algorithm_label()
-            } else {
-                key.algorithm().name().to_string()
-            });
-        }
-        if self.p {
-            v.push(p.to_string());
-        }
-        v.extend(self.axes.iter().map(|a| axis_value(key, a)));
-        if variant {
-            v.push(key.setting.variant.clone().unwrap_or_default());
-        }
-        v
-    }
-
-    /// These columns as the first of a table of typed rows, each row naming its cell and p by
-    /// `cell` (p unused where the columns are [`CellColumns::without_p`]).
-    pub fn leading<'a, R>(
-        self,
-        cell: impl Fn(&R) -> (&CellKey, f64) + 'a,
-    ) -> crate::report::table::Columns<'a, R> {
-        let (headers, csv_headers) = (self.headers(), self.csv_headers());
-        crate::report::table::Columns::new().group(headers, csv_headers, move |r| {
-            let (key, p) = cell(r);
-            (
-                self.values(key, p, true, self.variants),
-                self.values(key, p, false, true),
-            )
-        })
-    }
 }
 
 /// The cell of `algorithm` at `p` with the paper's setting (no variant, no other grid value),

@@ -9,10 +9,10 @@ use sha2::{Digest, Sha256};
 use super::controllers::{evaluated, Group};
 use super::metrics::RunMetrics;
 use super::paper;
-use super::runs::{RunInfo, Units};
-use super::stats::{bootstrap, mean, percentile_interval, Resampled, Resamples};
+use super::runs::{run_metrics_in, RunInfo, Units};
+use super::settings::{ReportConfig, Resamples};
+use super::stats::{bootstrap, mean, percentile_interval, Resampled};
 use super::table::{pretty, raw, Columns, Table};
-use super::{run_metrics_in, ReportConfig};
 use crate::replay::Algorithm;
 use crate::train::ControllerReport;
 

@@ -8,8 +8,8 @@ use plotters::prelude::*;
 
 use super::cells::{cells, CellKey};
 use super::runs::{curves, RunInfo};
-use super::stats::{bootstrap_ci, iqm, mean, Resamples};
-use super::ReportConfig;
+use super::settings::{ReportConfig, Resamples};
+use super::stats::{bootstrap_ci, iqm, mean};
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 
@@ -353,7 +353,7 @@ pub fn learning_curves(
 #[cfg(test)]
 mod tests {
     use super::{band, tick};
-    use crate::report::ReportConfig;
+    use crate::report::settings::ReportConfig;
 
     #[test]
     fn a_diverging_seed_does_not_carry_the_learning_curve_off_the_scale() {

@@ -1,17 +1,35 @@
 //! Aggregating an experiment's runs into the paper's tables and figures (polars).
+//!
+//! The report reads in layers; a module uses only modules of the layers below it (and, within
+//! its layer, only those listed before it):
+//!
+//! 0. format: how a number is written in a table cell ([`format`]).
+//! 1. runs, the records: [`metrics`] (per-run metrics), [`runs`] (finding runs and reading
+//!    their records) and [`settings`] (`report.*`, [`ReportConfig`]).
+//! 2. cells, the runs grouped: [`cells`] (cells and settings of the plan), [`controllers`]
+//!    (the controller tests grouped by cell), [`paper`] (the paper's numbers by cell).
+//! 3. statistics: [`stats`], [`survival`], [`pairing`], [`decide`], [`comparison`].
+//! 4. tables: [`table`] (one table, three renderings), [`columns`] (the columns tables share),
+//!    [`table2`], [`tables34`], [`run_table`], [`distance`].
+//! 5. figures: [`figures`], `trajectories` (figures 7 and 8).
+//! 6. documents: [`claims`] (the statistics, with their tables and figures) and this module,
+//!    [`report()`]: reading the runs and writing every table and figure.
 
 pub mod cells;
 pub mod claims;
+pub mod columns;
 pub mod comparison;
 pub mod controllers;
 pub mod decide;
 pub mod distance;
 pub mod figures;
+pub mod format;
 pub mod metrics;
 pub mod pairing;
 pub mod paper;
 pub mod run_table;
 pub mod runs;
+pub mod settings;
 pub mod stats;
 pub mod survival;
 pub mod table;
@@ -19,156 +37,14 @@ pub mod table2;
 pub mod tables34;
 mod trajectories;
 
-use crate::experiment::run_dir as run_file;
 use std::path::Path;
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
 
 use crate::experiment::RunState;
 use cells::cells;
-use metrics::{per_run, row, MetricSettings, RunMetrics};
-use runs::{discover, scan_episodes_in, RunInfo};
-
-/// Report settings; every field is a `--set report.KEY=VALUE` key.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ReportConfig {
-    /// Bootstrap resamples per interval of a table (fewer for some: [`stats::Resamples`]).
-    pub bootstrap_reps: usize,
-    /// Seed of the bootstrap: with the values an interval resamples, it keys that interval's
-    /// resampling stream ([`stats::bootstrap`]).
-    pub bootstrap_seed: u64,
-    /// Confidence of the intervals.
-    pub confidence: f64,
-    /// The return to reach.
-    pub threshold: f64,
-    /// Episodes of the trailing mean (and of the smoothing in the figure).
-    pub window: usize,
-    /// Where the late stage (average reward, variance, late-stage score) starts, as a fraction
-    /// of each run's own length.
-    pub late_from: f64,
-    /// Where it ends (exclusive), as a fraction of each run's length.
-    pub late_to: f64,
-    /// A run that reached the threshold and whose trailing mean of R_f then falls below this
-    /// in the late stage is a late collapse.
-    pub collapse_below: f64,
-    /// The setting every other is compared with (probability of improvement of the late-stage
-    /// score, per algorithm and p): `KEY=VALUE` of a grid axis (`agent.precision=f32`,
-    /// `replay.offset_b=1e-6`) or `variant=NAME`; empty: no such comparison.
-    pub reference: String,
-    /// Also write `distance.{md,csv,tex}`: each cell trained at p = 0 against seven of the
-    /// paper's AERDPG numbers (issue 44's distance to the paper).
-    pub distance: bool,
-}
-
-impl Default for ReportConfig {
-    fn default() -> Self {
-        // The per-run metrics' defaults are theirs, defined once.
-        let m = MetricSettings::default();
-        Self {
-            bootstrap_reps: stats::TABLE_RESAMPLES,
-            bootstrap_seed: 0,
-            confidence: 0.95,
-            threshold: m.threshold,
-            window: m.window,
-            late_from: m.late_from,
-            late_to: m.late_to,
-            collapse_below: m.collapse_below,
-            reference: String::new(),
-            distance: false,
-        }
-    }
-}
-
-impl ReportConfig {
-    /// Resamples of an interval of this kind.
-    pub fn resamples(&self, what: stats::Resamples) -> usize {
-        what.count(self.bootstrap_reps)
-    }
-
-    /// The per-run metric settings of this report.
-    pub fn metrics(&self) -> MetricSettings {
-        MetricSettings {
-            threshold: self.threshold,
-            window: self.window,
-            late_from: self.late_from,
-            late_to: self.late_to,
-            collapse_below: self.collapse_below,
-        }
-    }
-
-    /// Checks the ranges, naming the key.
-    pub fn validate(&self) -> Result<(), String> {
-        let ok = |c: bool, key: &str, allowed: &str| {
-            if c {
-                Ok(())
-            } else {
-                Err(format!("report.{key}: allowed: {allowed}"))
-            }
-        };
-        ok(self.window >= 1, "window", "at least 1")?;
-        ok(
-            (0.0..1.0).contains(&self.confidence) && self.confidence > 0.0,
-            "confidence",
-            "(0, 1)",
-        )?;
-        ok(
-            0.0 <= self.late_from && self.late_from < self.late_to && self.late_to <= 1.0,
-            "late_from",
-            "0 <= late_from < late_to <= 1",
-        )
-    }
-
-    /// "episodes 1000..1999 of 2000" for the run lengths present.
-    pub fn late_stage_text(&self, lengths: &[usize]) -> String {
-        let mut lengths = lengths.to_vec();
-        lengths.sort_unstable();
-        lengths.dedup();
-        let parts: Vec<String> = lengths
-            .iter()
-            .map(|&n| {
-                let (a, b) = self.metrics().late_window(n);
-                format!("episodes {a}..{} of {n}", b.saturating_sub(1))
-            })
-            .collect();
-        if parts.is_empty() {
-            "no runs".into()
-        } else {
-            parts.join(", ")
-        }
-    }
-}
-
-/// Per-run metrics of every finished run and of every failed one that recorded its episodes
-/// (a diverged run: its curve up to the divergence), by id.
-pub fn run_metrics(
-    runs: &[RunInfo],
-    s: MetricSettings,
-) -> anyhow::Result<Vec<(String, RunMetrics)>> {
-    run_metrics_in(runs, s, runs::Units::Own)
-}
-
-/// [`run_metrics`] with the training returns read in `units`.
-pub fn run_metrics_in(
-    runs: &[RunInfo],
-    s: MetricSettings,
-    units: runs::Units,
-) -> anyhow::Result<Vec<(String, RunMetrics)>> {
-    let done: Vec<&RunInfo> = runs
-        .iter()
-        .filter(|r| match r.state {
-            RunState::Done => true,
-            RunState::Failed(_) => r.dir.join(run_file::EPISODES).exists(),
-            _ => false,
-        })
-        .collect();
-    if done.is_empty() {
-        return Ok(Vec::new());
-    }
-    let df = per_run(scan_episodes_in(&done, s, units)?, s)?;
-    (0..df.height()).map(|i| Ok(row(&df, i)?)).collect()
-}
+use runs::{discover, run_metrics, RunInfo};
+pub use settings::ReportConfig;
 
 /// Which runs a report covers (by config, variant or state); runs without a readable config
 /// are never covered.
@@ -314,7 +190,8 @@ pub fn report(
     md += "\n";
     md += &statistics;
     figures::learning_curves(out, &runs, cfg).context("learning-curve figure")?;
-    let controllers = tables34::report(out, &runs, cfg).context("Tables 3 and 4")?;
+    let controllers =
+        tables34::report(out, &runs, cfg, &trajectories::trajectories).context("Tables 3 and 4")?;
     md = md + "\n" + &controllers;
     if cfg.distance {
         md += "\n";

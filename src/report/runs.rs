@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use polars::prelude::*;
 
-use super::metrics::MetricSettings;
+use super::metrics::{per_run, row, MetricSettings, RunMetrics};
 use crate::config::Config;
 use crate::experiment::{RunDir, RunState};
 
@@ -181,4 +181,34 @@ pub fn curves(runs: &[&RunInfo], column: &str) -> anyhow::Result<Vec<(String, Ve
             .push(values.get(i).unwrap_or(f64::NAN));
     }
     Ok(out)
+}
+
+/// Per-run metrics of every finished run and of every failed one that recorded its episodes
+/// (a diverged run: its curve up to the divergence), by id.
+pub fn run_metrics(
+    runs: &[RunInfo],
+    s: MetricSettings,
+) -> anyhow::Result<Vec<(String, RunMetrics)>> {
+    run_metrics_in(runs, s, Units::Own)
+}
+
+/// [`run_metrics`] with the training returns read in `units`.
+pub fn run_metrics_in(
+    runs: &[RunInfo],
+    s: MetricSettings,
+    units: Units,
+) -> anyhow::Result<Vec<(String, RunMetrics)>> {
+    let done: Vec<&RunInfo> = runs
+        .iter()
+        .filter(|r| match r.state {
+            RunState::Done => true,
+            RunState::Failed(_) => r.dir.join(run_file::EPISODES).exists(),
+            _ => false,
+        })
+        .collect();
+    if done.is_empty() {
+        return Ok(Vec::new());
+    }
+    let df = per_run(scan_episodes_in(&done, s, units)?, s)?;
+    (0..df.height()).map(|i| Ok(row(&df, i)?)).collect()
 }

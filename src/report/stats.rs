@@ -20,46 +20,6 @@ pub fn iqm(v: &[f64]) -> f64 {
     mean(&s[cut..s.len() - cut])
 }
 
-/// Default of `report.bootstrap_reps`: resamples of every interval in the tables. At 10 000
-/// the Monte Carlo error of a 2.5 % or 97.5 % point is a small fraction of the interval's
-/// width (percentile intervals want about a thousand at the least; Efron and Tibshirani 1993).
-pub const TABLE_RESAMPLES: usize = 10_000;
-
-/// At most this many resamples for the interval of a Kaplan-Meier median (episodes to the
-/// threshold). Each resample rebuilds a Kaplan-Meier estimate, and the median takes few
-/// distinct values (episodes of the cell's own runs), each drawn by far more than 1 in 2000
-/// resamples: the 2.5 and 97.5 % points fall inside runs of ties (in every committed report
-/// the interpolated bounds are the nearest-rank ones), and more would only cost run time.
-pub const KM_MEDIAN_RESAMPLES: usize = 2_000;
-
-/// At most this many resamples per point of a figure's band (a learning curve has one per
-/// episode and cell, a performance profile one per tau): thousands of intervals per figure,
-/// drawn at the resolution of a pixel, where the Monte Carlo error of 1000 resamples does not
-/// show and more would only cost run time.
-pub const BAND_RESAMPLES: usize = 1_000;
-
-/// What an interval is of, which caps the resamples it draws ([`Resamples::count`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Resamples {
-    /// A table's interval: `report.bootstrap_reps` resamples.
-    Table,
-    /// A Kaplan-Meier median's: at most [`KM_MEDIAN_RESAMPLES`].
-    KmMedian,
-    /// A point of a figure's band: at most [`BAND_RESAMPLES`].
-    Band,
-}
-
-impl Resamples {
-    /// Resamples drawn for this interval when the report asks for `bootstrap_reps`.
-    pub fn count(self, bootstrap_reps: usize) -> usize {
-        match self {
-            Resamples::Table => bootstrap_reps,
-            Resamples::KmMedian => bootstrap_reps.min(KM_MEDIAN_RESAMPLES),
-            Resamples::Band => bootstrap_reps.min(BAND_RESAMPLES),
-        }
-    }
-}
-
 /// A value the bootstrap resamples, written into the key of its resampling stream.
 pub trait Resampled: Copy {
     /// Feeds the value's exact bits to the key's hasher.
@@ -340,20 +300,6 @@ mod tests {
         );
         // Bits, not values: -0 and 0 compare equal but are different runs' scores.
         assert_ne!(first(0, &[&[0.0]]), first(0, &[&[-0.0]]));
-    }
-
-    #[test]
-    fn resample_counts_are_capped_by_what_the_interval_is_of() {
-        assert_eq!(Resamples::Table.count(TABLE_RESAMPLES), TABLE_RESAMPLES);
-        assert_eq!(
-            Resamples::KmMedian.count(TABLE_RESAMPLES),
-            KM_MEDIAN_RESAMPLES
-        );
-        assert_eq!(Resamples::Band.count(TABLE_RESAMPLES), BAND_RESAMPLES);
-        // A smaller report.bootstrap_reps lowers every count.
-        for r in [Resamples::Table, Resamples::KmMedian, Resamples::Band] {
-            assert_eq!(r.count(500), 500);
-        }
     }
 
     #[test]

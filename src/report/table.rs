@@ -1,5 +1,7 @@
 //! One table, three renderings: Markdown, CSV and LaTeX.
 
+pub use super::format::{pretty, raw};
+
 /// A table of formatted cells (Markdown/LaTeX) and raw cells (CSV).
 #[derive(Debug, Default, Clone)]
 pub struct Table {
@@ -33,22 +35,6 @@ pub fn latex_escape(text: &str) -> String {
         }
     }
     s
-}
-
-/// A number for a CSV cell (empty for NaN or none).
-pub fn raw(v: Option<f64>) -> String {
-    match v {
-        Some(x) if x.is_finite() => format!("{x}"),
-        _ => String::new(),
-    }
-}
-
-/// A number rounded for a pretty cell.
-pub fn pretty(v: Option<f64>, digits: usize) -> String {
-    match v {
-        Some(x) if x.is_finite() => format!("{x:.digits$}"),
-        _ => "n/a".into(),
-    }
 }
 
 impl Table {

@@ -3,13 +3,14 @@
 
 use std::path::Path;
 
-use super::cells::{cells, CellColumns, CellKey};
+use super::cells::{cells, CellKey};
+use super::columns::CellColumns;
 use super::metrics::RunMetrics;
 use super::paper;
 use super::runs::RunInfo;
+use super::settings::{ReportConfig, Resamples};
 use super::stats;
 use super::table::{pretty, raw, Columns, Table};
-use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 
@@ -30,7 +31,7 @@ pub struct Aggregate {
 
 impl Aggregate {
     fn of(values: &[f64], cfg: &ReportConfig) -> Self {
-        let reps = cfg.resamples(stats::Resamples::Table);
+        let reps = cfg.resamples(Resamples::Table);
         let (lo, hi) = stats::bootstrap_ci(
             values,
             stats::mean,
@@ -298,7 +299,7 @@ pub fn write(
         cfg.threshold,
         cfg.window,
         cfg.confidence * 100.0,
-        cfg.resamples(stats::Resamples::Table)
+        cfg.resamples(Resamples::Table)
     );
     let failures: Vec<String> = cells
         .iter()

@@ -1,15 +1,17 @@
 //! Tables 3 and 4: the controller tests of the trained actors beside the PD and the paper
-//! (`table3.{md,csv,tex}`, `table4.{md,csv,tex}`), written with figures 7 and 8.
+//! (`table3.{md,csv,tex}`, `table4.{md,csv,tex}`), written with figures 7 and 8 (drawn by the
+//! figures layer's [`Trajectories`], which the caller passes in).
 
 use std::path::Path;
 
+use super::cells::SPEC_RETURN_COLUMN;
 use super::controllers::{evaluated, median_seed, paper_algorithms, pd_group, spec_return, Group};
 use super::paper;
 use super::runs::RunInfo;
-use super::stats::{bootstrap_ci, mean, Resamples};
+use super::settings::{ReportConfig, Resamples};
+use super::stats::{bootstrap_ci, mean};
 use super::table::{pretty, raw, Columns, Table};
-use super::trajectories::trajectories;
-use super::ReportConfig;
+use crate::config::Config;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 use crate::train::ControllerReport;
@@ -264,9 +266,6 @@ const TABLE3: [Metric; 6] = [
     metric("heave overshoot (m)", "overshoot_z", 4, |r| r.overshoot_z),
 ];
 
-/// The name of [`SPEC_RETURN`]'s column.
-pub const SPEC_RETURN_COLUMN: &str = "return under the SPEC reward";
-
 /// Table 3's column of the return under the SPEC reward, for actors trained under other
 /// reward readings (issue 34).
 const SPEC_RETURN: Metric = metric(SPEC_RETURN_COLUMN, "return_spec", 3, |r| {
@@ -281,11 +280,19 @@ const TABLE4: [Metric; 4] = [
     metric("msd z (m^2)", "msd_z", 5, |r| r.msd_z),
 ];
 
-/// Writes `table3.{md,csv,tex}`, `table4.{md,csv,tex}` and figures 7 and 8; returns the Markdown.
-pub fn report(
+/// Draws the trajectories figure of a table's groups, `(dir, groups, base config, p, stem)`:
+/// the figures layer's, passed to [`report`] by the document, so that the tables need not
+/// import the figures.
+pub(super) type Trajectories<'a> =
+    &'a dyn Fn(&Path, &[Group], &Config, f64, &str) -> anyhow::Result<()>;
+
+/// Writes `table3.{md,csv,tex}`, `table4.{md,csv,tex}` and, with `trajectories`, figures 7
+/// and 8; returns the Markdown.
+pub(super) fn report(
     experiment_dir: &Path,
     runs: &[RunInfo],
     cfg: &ReportConfig,
+    trajectories: Trajectories,
 ) -> anyhow::Result<String> {
     let Some(base) = runs
         .iter()

@@ -5,9 +5,9 @@ use std::path::Path;
 
 use super::CellRuns;
 use crate::report::figures::{color, colour_by_algorithm, palette, save, Axes, Band, Panel};
-use crate::report::stats::{bootstrap, percentile_interval, performance_profile, Resamples};
+use crate::report::settings::{ReportConfig, Resamples};
+use crate::report::stats::{bootstrap, percentile_interval, performance_profile};
 use crate::report::survival::{kaplan_meier, reached_by};
-use crate::report::ReportConfig;
 
 /// Kaplan-Meier curves (share of runs that have reached the threshold by each episode) and
 /// performance profiles (share of runs whose late-stage score exceeds tau), one panel per p.

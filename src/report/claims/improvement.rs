@@ -5,11 +5,9 @@ use std::path::Path;
 
 use super::{cell_columns, readings_note_of, same_cell, CellRuns};
 use crate::replay::Algorithm;
-use crate::report::comparison::{
-    decided, decision_columns, decisions_note, Decided, Improvement, Words,
-};
-use crate::report::stats::Resamples;
-use crate::report::ReportConfig;
+use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::comparison::{decided, Decided, Improvement, Words};
+use crate::report::settings::{ReportConfig, Resamples};
 
 /// The comparisons of the improvement table, (first, other): the paper's (AERDPG against
 /// DDPG and PER-DDPG), then LAP's against both and against AERDPG, where a plan has LAP.

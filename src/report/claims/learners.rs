@@ -5,11 +5,9 @@
 use std::path::Path;
 
 use super::{cell_columns, readings_note_of, CellRuns};
-use crate::report::comparison::{
-    decided, decision_columns, decisions_note, Decided, Improvement, Words,
-};
-use crate::report::stats::Resamples;
-use crate::report::ReportConfig;
+use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::comparison::{decided, Decided, Improvement, Words};
+use crate::report::settings::{ReportConfig, Resamples};
 
 /// What a row of the learners table compares: a TD3 cell and the paper's learner's cell.
 struct Pair<'a> {

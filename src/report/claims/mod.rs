@@ -8,18 +8,20 @@ mod figures;
 mod improvement;
 mod learners;
 mod over_reference;
+mod seed_correlation;
 mod verdicts;
 
 use std::path::Path;
 
-use super::cells::{cells, CellColumns, CellKey};
+use super::cells::{cells, CellKey};
+use super::columns::CellColumns;
 use super::metrics::RunMetrics;
 use super::pairing::SeedScores;
 use super::runs::RunInfo;
-use super::stats::{bootstrap, bootstrap_ci, iqm, mean, percentile_interval, Resamples};
+use super::settings::{ReportConfig, Resamples};
+use super::stats::{bootstrap, bootstrap_ci, iqm, mean, percentile_interval};
 use super::survival::{km_median, Time};
 use super::table::{pretty, raw};
-use super::ReportConfig;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 use figures::figures;
@@ -285,7 +287,7 @@ pub fn write(
                 .collect(),
         })
         .collect();
-    md += &super::pairing::write(out, &seeds)?;
+    md += &seed_correlation::write(out, &seeds)?;
     // Tables this report does not write are removed, lest an earlier report's be read as its.
     remove_tables(
         out,

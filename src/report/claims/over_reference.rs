@@ -5,11 +5,9 @@ use std::path::Path;
 
 use super::{cell_columns, readings_note_of, CellRuns};
 use crate::report::cells::CellKey;
-use crate::report::comparison::{
-    decided, decision_columns, decisions_note, Decided, Improvement, Words,
-};
-use crate::report::stats::Resamples;
-use crate::report::ReportConfig;
+use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::comparison::{decided, Decided, Improvement, Words};
+use crate::report::settings::{ReportConfig, Resamples};
 
 /// The cell of the reference setting (`report.reference`) that `c` is compared with: same
 /// algorithm, same p, same everything but the reference's key.

@@ -5,13 +5,11 @@ use std::path::Path;
 
 use super::{cell_columns, failed, readings_note_of, same_cell, CellRuns};
 use crate::replay::Algorithm;
-use crate::report::comparison::{
-    decided, decision_columns, decisions_note, Decided, Improvement, Words,
-};
+use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::comparison::{decided, Decided, Improvement, Words};
 use crate::report::metrics::RunMetrics;
-use crate::report::stats::Resamples;
+use crate::report::settings::{ReportConfig, Resamples};
 use crate::report::table::{pretty, raw};
-use crate::report::ReportConfig;
 
 /// One of the paper's Table 2 claims for AERDPG against another algorithm.
 #[derive(Debug, Clone, Copy, PartialEq)]
