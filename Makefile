@@ -8,7 +8,7 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 
-.PHONY: build test lint crosscheck bench smoke table2 table3 table4 reports sweeps ablations ablations-smoke notebooks pyenv clean
+.PHONY: build test lint crosscheck bench smoke table2 table3 table4 reports robustness sweeps ablations ablations-smoke notebooks pyenv clean
 
 build:
 	$(CARGO) build --release --locked
@@ -99,6 +99,12 @@ reports: build
 	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
 	report fidelity --with $(RESULTS)/table2 --only env.p=0 --only algorithm=aerdpg --set report.distance=true; \
 	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25
+
+# Beyond the paper (issue 46): the PD and every committed actor scored over perturbations of
+# the environment, on common random numbers (evaluation only; resumes; about 15 minutes of one
+# core for ~215 controllers x 46 points x 10 episodes).
+robustness: build
+	$(BIN) robustness experiments/robustness.toml --results $(RESULTS) --jobs $(JOBS)
 
 # The ablations of the notebooks: quick (tens of minutes) and smoke (CI) sizes.
 ablations: build

@@ -37,6 +37,15 @@ fn every_committed_spec_loads_and_expands() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
+            // A robustness spec is not a sweep (`auvtrack robustness`): it loads as one.
+            let text = std::fs::read_to_string(&path).unwrap();
+            if text.lines().any(|l| l.trim() == "[robustness]") {
+                auvtrack::robustness::RobustnessSpec::load(&path)
+                    .unwrap_or_else(|e| panic!("{e:#}"));
+                let e = Spec::load(&path).unwrap_err().to_string();
+                assert!(e.contains("auvtrack robustness"), "{e}");
+                continue;
+            }
             let spec = Spec::load(&path).unwrap_or_else(|e| panic!("{e}"));
             let runs = expand(&spec).unwrap_or_else(|e| panic!("{e}"));
             assert!(!runs.is_empty(), "{}", path.display());

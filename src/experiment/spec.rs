@@ -404,6 +404,13 @@ impl Spec {
                     settings.iter().try_for_each(check_setting)?;
                     spec.settings.extend(settings);
                 }
+                "robustness" | "axis" => {
+                    return Err(SpecError::at(
+                        &at,
+                        key,
+                        "this is a robustness spec, not a sweep: run it with `auvtrack robustness`",
+                    ))
+                }
                 _ => {
                     return Err(SpecError::at(
                         &at,
