@@ -175,7 +175,11 @@ fn the_evaluations_are_the_same_bytes_with_any_workers_and_after_a_resume() {
             .output()
             .unwrap();
         assert!(out.status.success(), "{}", common::stderr(&out));
-        std::fs::read(results.join("r/evaluations.parquet")).unwrap()
+        let tables = std::fs::read(results.join("r/robustness.md")).unwrap();
+        (
+            std::fs::read(results.join("r/evaluations.parquet")).unwrap(),
+            tables,
+        )
     };
     let one = robustness("1");
     std::fs::remove_dir_all(results.join("r")).unwrap();
@@ -191,6 +195,13 @@ fn the_evaluations_are_the_same_bytes_with_any_workers_and_after_a_resume() {
         .path();
     std::fs::remove_file(first).unwrap();
     assert!(robustness("2") == one, "a resumed evaluation differs");
+    // The tables: a row per family (the PD and the trained cell), an axis per column.
+    let md = String::from_utf8(one.1.clone()).unwrap();
+    assert!(
+        md.contains("| PD |") && md.contains("trained: ddpg"),
+        "{md}"
+    );
+    let one = one.0;
     // Three controllers, three points each.
     let file = std::fs::File::open(results.join("r/evaluations.parquet")).unwrap();
     let df = ParquetReader::new(file).finish().unwrap();

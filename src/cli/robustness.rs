@@ -26,8 +26,10 @@ pub fn run_command(args: RobustnessArgs) -> anyhow::Result<ExitCode> {
     super::at_least_one("--jobs", args.jobs, "controllers scored at once")?;
     let spec = RobustnessSpec::load(&args.spec).map_err(|e| UsageError(format!("{e:#}")))?;
     let outcome = run(&spec, &args.results, args.jobs)?;
+    let out = args.results.join(&spec.robustness.name);
+    crate::report::robustness::write(&out, &crate::report::ReportConfig::default())?;
     println!(
-        "{}: {} controllers scored, {} already there -> {}",
+        "{}: {} controllers scored, {} already there -> {} (tables: robustness.md)",
         spec.robustness.name,
         outcome.scored,
         outcome.skipped,

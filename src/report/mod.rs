@@ -10,7 +10,8 @@
 //!    (the controller tests grouped by cell), [`paper`] (the paper's numbers by cell).
 //! 3. statistics: [`stats`], [`survival`], [`pairing`], [`decide`], [`comparison`].
 //! 4. tables: [`table`] (one table, three renderings), [`columns`] (the columns tables share),
-//!    [`table2`], [`tables34`], [`run_table`], [`distance`].
+//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness`] (from the
+//!    robustness study's evaluations, not from runs).
 //! 5. figures: [`figures`], `trajectories` (figures 7 and 8).
 //! 6. documents: [`claims`] (the statistics, with their tables and figures) and this module,
 //!    [`report()`]: reading the runs and writing every table and figure.
@@ -27,6 +28,7 @@ pub mod format;
 pub mod metrics;
 pub mod pairing;
 pub mod paper;
+pub mod robustness;
 pub mod run_table;
 pub mod runs;
 pub mod settings;
