@@ -118,3 +118,58 @@ fn a_zero_current_is_the_nominal_model_bit_for_bit() {
     };
     assert_ne!(run(moving), run(EnvConfig::default()));
 }
+
+fn gusty(sigma: f64, tau: f64) -> EnvConfig {
+    EnvConfig {
+        current: [0.1, 0.0],
+        current_sigma: sigma,
+        current_time_constant: tau,
+        sigma_obs: 0.0,
+        ..EnvConfig::default()
+    }
+}
+
+/// The water's velocity over `steps` steps of one episode keyed (seed, episode), with the
+/// target positions the episode's own stream gives.
+fn water(cfg: EnvConfig, key: (u64, u64), steps: usize) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let mut env = TrackingEnv::new(EnvConfig { p: 0.5, ..cfg });
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    env.key_current(key.0, key.1);
+    env.reset(Start::Train, 0.5, &mut rng);
+    let (mut c, mut targets) = (Vec::new(), Vec::new());
+    for _ in 0..steps {
+        c.push(env.current().into());
+        env.step([0.3, -0.2], &mut rng);
+        targets.push(env.target_position().into());
+    }
+    (c, targets)
+}
+
+#[test]
+fn the_gauss_markov_part_has_its_stationary_spread_and_a_stream_of_its_own() {
+    // g_{t+1} = (1 - dt/tau) g_t + sigma sqrt(dt) xi: stationary variance sigma^2 dt / (1 -
+    // (1 - dt/tau)^2), about sigma^2 tau / 2. tau = 2 s: stationary after ~10 s; 40 000 steps
+    // hold ~400 independent stretches, so the variance is read to a few per cent.
+    let (sigma, tau, dt) = (0.05, 2.0, 0.1);
+    let (c, _) = water(gusty(sigma, tau), (3, 0), 40_000);
+    let g: Vec<f64> = c[200..].iter().map(|c| c[0] - 0.1).collect();
+    let var = g.iter().map(|g| g * g).sum::<f64>() / g.len() as f64;
+    let a: f64 = 1.0 - dt / tau;
+    let want = sigma * sigma * dt / (1.0 - a * a);
+    assert!(
+        (var / want - 1.0).abs() < 0.15,
+        "variance {var}, want {want}"
+    );
+    // The heave part too, and its mean is the constant's.
+    let mean_z = c[200..].iter().map(|c| c[1]).sum::<f64>() / g.len() as f64;
+    assert!(mean_z.abs() < 0.01, "{mean_z}");
+
+    // Its own stream: the target moves as without it; an episode's water depends only on
+    // its key.
+    let (with, targets) = water(gusty(sigma, tau), (3, 7), 200);
+    let (_, still_targets) = water(gusty(0.0, tau), (3, 7), 200);
+    assert_eq!(targets, still_targets);
+    assert_eq!(water(gusty(sigma, tau), (3, 7), 200).0, with);
+    assert_ne!(water(gusty(sigma, tau), (3, 8), 200).0, with);
+    assert!(with[0] == [0.1, 0.0], "g_0 = 0");
+}

@@ -113,7 +113,13 @@ fn sigkill_at_20_moments_then_resume_equals_an_uninterrupted_run_file_for_file()
 
 /// Stops a sweep with `signal` after its first checkpoint, then resumes it.
 fn stop_with_then_resume(signal: i32) {
-    let (dir, spec) = spec_file(&one_run());
+    stop_then_resume(&one_run(), signal);
+}
+
+/// Runs `spec` (one run) whole, and again stopped by `signal` at its first checkpoint and
+/// resumed: the two trees are identical.
+fn stop_then_resume(spec: &str, signal: i32) {
+    let (dir, spec) = spec_file(spec);
     let (clean, stopped) = (dir.path().join("clean"), dir.path().join("stopped"));
     assert!(sweep(&spec, &clean, &[]).status.success());
 
@@ -158,6 +164,14 @@ fn sigterm_checkpoints_exits_0_and_the_resumed_run_is_identical() {
 #[test]
 fn sigusr1_as_slurm_sends_it_does_the_same() {
     stop_with_then_resume(libc::SIGUSR1);
+}
+
+#[test]
+fn a_run_in_a_gusty_current_resumes_identically() {
+    // The current's Gauss-Markov part draws from its own stream, keyed per episode.
+    let spec = one_run()
+        + "[[variant]]\nname = \"gusty\"\nenv.current = [0.1, -0.05]\nenv.current_sigma = 0.05\n";
+    stop_then_resume(&spec, libc::SIGTERM);
 }
 
 #[test]

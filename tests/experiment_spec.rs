@@ -242,6 +242,8 @@ fn ids_are_equal_for_equal_configs_and_differ_otherwise() {
         ("replay", "lap_min_priority"),
         ("agent", "critic_loss"),
         ("env", "current"),
+        ("env", "current_sigma"),
+        ("env", "current_time_constant"),
     ] {
         before[table].as_object_mut().unwrap().remove(key);
     }

@@ -22,11 +22,22 @@ pub enum Stream {
     Evaluation = 5,
     /// The learner's target-action noise (TD3's target policy smoothing).
     TargetNoise = 6,
+    /// The water current's Gauss-Markov part (SPEC §5), one window per episode.
+    Current = 7,
 }
 
 /// The generator of `stream` for run seed `seed`.
 pub fn stream(seed: u64, stream: Stream) -> RunRng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream as u64);
+    rng
+}
+
+/// The generator of `stream` for run seed `seed` positioned at 0-based episode `episode`'s
+/// own window of 2^32 words (far more than an episode draws): an episode's numbers depend
+/// only on (seed, episode), so a resumed run or any evaluation order draws them again.
+pub fn episode_stream(seed: u64, stream: Stream, episode: u64) -> RunRng {
+    let mut rng = self::stream(seed, stream);
+    rng.set_word_pos(u128::from(episode) << 32);
     rng
 }

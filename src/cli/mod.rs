@@ -51,7 +51,7 @@ enum Command {
     /// Under each reading of the reward's terms: does closing a small offset pay against holding it?
     RewardProbe(reward_probe::RewardProbeArgs),
     /// Score the PD and every sealed run of some experiments over perturbations of the
-    /// environment (currents, coefficients, speed, thrust, noise) on common episodes.
+    /// environment (currents and gusts, coefficients, speed, thrust, noise) on common episodes.
     Robustness(robustness::RobustnessArgs),
 }
 

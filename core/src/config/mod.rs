@@ -35,6 +35,8 @@ const KEYS_ADDED_LATER: &[(&str, &str, OldDefault)] = &[
     ("replay", "lap_min_priority", || Value::from(0.01)),
     ("agent", "critic_loss", || Value::Null),
     ("env", "current", || serde_json::json!([0.0, 0.0])),
+    ("env", "current_sigma", || Value::from(0.0)),
+    ("env", "current_time_constant", || Value::from(30.0)),
     (
         "env",
         "reward",

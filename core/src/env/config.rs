@@ -60,6 +60,12 @@ pub struct EnvConfig {
     /// A constant water current (m/s, ground frame, SPEC §5): the drag and lift act on the
     /// velocity relative to the water. Zero by default, which the recorded config drops.
     pub current: [f64; 2],
+    /// The current's Gauss-Markov part (SPEC §5): `g_{t+1} = g_t - g_t dt / tau + sigma
+    /// sqrt(dt) xi`, `g_0 = 0` in every episode, `xi` from a stream of its own; sigma in m/s
+    /// per sqrt(s). 0: a constant current.
+    pub current_sigma: f64,
+    /// The Gauss-Markov part's time constant tau (s; ours, SPEC §5 leaves it open).
+    pub current_time_constant: f64,
 }
 
 impl Default for EnvConfig {
@@ -91,6 +97,8 @@ impl Default for EnvConfig {
             kappa_ramp_episodes: 200,
             reward: RewardReading::SPEC,
             current: [0.0, 0.0],
+            current_sigma: 0.0,
+            current_time_constant: 30.0,
         }
     }
 }
@@ -120,6 +128,16 @@ impl EnvConfig {
             self.current.iter().all(|c| c.is_finite()),
             "env.current",
             "must be finite (m/s, [sway, heave])",
+        )?;
+        check(
+            self.current_sigma >= 0.0 && self.current_sigma.is_finite(),
+            "env.current_sigma",
+            "must be finite and >= 0 (m/s per sqrt(s); 0: a constant current)",
+        )?;
+        check(
+            self.current_time_constant > 0.0 && self.current_time_constant.is_finite(),
+            "env.current_time_constant",
+            "must be finite and > 0 (s)",
         )?;
         check(
             self.target_speed_max >= 0.0,

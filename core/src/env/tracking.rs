@@ -6,6 +6,7 @@ use rand_distr::StandardNormal;
 use std::f64::consts::TAU;
 
 use super::config::{EnvConfig, EpisodeSums};
+use crate::rng::{episode_stream, RunRng, Stream};
 
 /// Length of the state vector `[obs_{t-1}, obs_t, sin theta, cos theta, v]`.
 pub const STATE_DIM: usize = 7;
@@ -47,7 +48,9 @@ pub struct Step {
     pub terms: EpisodeSums,
 }
 
-/// The AUV, the target and the sensor; owns no RNG (every call takes one).
+/// The AUV, the target, the sensor and the water. Every call takes the episode's RNG but for
+/// the current's Gauss-Markov part, which draws from a stream of its own
+/// ([`key_current`](TrackingEnv::key_current)), so that a current changes no other draw.
 #[derive(Debug, Clone)]
 pub struct TrackingEnv {
     cfg: EnvConfig,
@@ -67,6 +70,9 @@ pub struct TrackingEnv {
     sums: EpisodeSums,
     /// The SPEC reading's sums, to score any reading's episode under the SPEC reward.
     spec_sums: EpisodeSums,
+    /// The current's Gauss-Markov part g_t and its stream.
+    gust: Vector2<f64>,
+    current_rng: RunRng,
 }
 
 impl TrackingEnv {
@@ -89,6 +95,24 @@ impl TrackingEnv {
             state: [0.0; STATE_DIM],
             sums: EpisodeSums::default(),
             spec_sums: EpisodeSums::default(),
+            gust: Vector2::zeros(),
+            current_rng: episode_stream(0, Stream::Current, 0),
+        }
+    }
+
+    /// Keys the current's Gauss-Markov part for the coming episode by (`seed`, `episode`):
+    /// the training loop and the evaluation call it before each reset, so that an episode's
+    /// current depends on nothing else. Draws nothing without a Gauss-Markov part.
+    pub fn key_current(&mut self, seed: u64, episode: u64) {
+        self.current_rng = episode_stream(seed, Stream::Current, episode);
+    }
+
+    /// The water's velocity now, c_t = c + g_t (m/s, ground frame).
+    pub fn current(&self) -> Vector2<f64> {
+        if self.cfg.current_sigma > 0.0 {
+            Vector2::from(self.cfg.current) + self.gust
+        } else {
+            Vector2::from(self.cfg.current)
         }
     }
 
@@ -120,6 +144,7 @@ impl TrackingEnv {
         self.obs = eta0 + self.noise(rng);
         self.sums = EpisodeSums::default();
         self.spec_sums = EpisodeSums::default();
+        self.gust = Vector2::zeros();
         self.state = [
             self.obs.x, self.obs.y, self.obs.x, self.obs.y, 0.0, 1.0, 0.0,
         ];
@@ -138,7 +163,7 @@ impl TrackingEnv {
         let force = Vector2::new(cfg.force_max_y * a.x, cfg.force_max_z * a.y);
         let lift = cfg.z_uw * cfg.surge_speed;
         let lift = Vector2::new(lift, if cfg.include_heave_uw { lift } else { 0.0 });
-        let v = self.auv_vel - Vector2::from(cfg.current);
+        let v = self.auv_vel - self.current();
         let drag = Vector2::new(cfg.z_ww * v.x * v.x.abs(), cfg.z_ww * v.y * v.y.abs());
         let acc = (drag + lift.component_mul(&v) + force) * self.inv_mass;
         self.auv_vel += acc * dt;
@@ -160,6 +185,8 @@ impl TrackingEnv {
             self.target_vel = Vector2::new(c, s) * self.target_speed;
         }
         self.target_pos += self.target_vel * dt;
+        // The water's g_t was this step's; g_{t+1} for the next.
+        self.advance_current();
 
         // 5-6: new relative position, fresh observation noise, next state.
         let eta_prev = self.eta;
@@ -206,6 +233,22 @@ impl TrackingEnv {
             state: self.state,
             reward,
             terms,
+        }
+    }
+
+    /// g_{t+1} = g_t - g_t dt / tau + sigma sqrt(dt) xi (SPEC §5), from the current's stream.
+    fn advance_current(&mut self) {
+        let (sigma, tau, dt) = (
+            self.cfg.current_sigma,
+            self.cfg.current_time_constant,
+            self.cfg.dt,
+        );
+        if sigma > 0.0 {
+            let xi = Vector2::new(
+                self.current_rng.sample(StandardNormal),
+                self.current_rng.sample(StandardNormal),
+            );
+            self.gust += -self.gust * (dt / tau) + xi * (sigma * dt.sqrt());
         }
     }
 

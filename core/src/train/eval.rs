@@ -205,6 +205,7 @@ pub fn evaluate(
     let mut out = Vec::with_capacity(opts.episodes);
     let mut trajectory = Vec::with_capacity(steps);
     for episode in 0..opts.episodes {
+        env.key_current(opts.seed, episode as u64);
         let mut state = env.reset(opts.start, cfg.kappa_final, &mut env_rng);
         let start: [f64; 2] = env.eta().into();
         let (mut y, mut z) = (vec![start[0]], vec![start[1]]);

@@ -142,7 +142,8 @@ pub fn train(
         trajectory.clear();
         let mut stats = UpdateStats::default();
 
-        // 3: reset the initial state s_0
+        // 3: reset the initial state s_0 (and key the water's Gauss-Markov part, if any)
+        env.key_current(cfg.seed, episode as u64);
         let mut obs = env.reset(Start::Train, kappa, &mut s.env_rng);
         // 4: for each step
         while env.steps() < cfg.env.steps_per_episode {
