@@ -27,7 +27,10 @@ pub fn run_command(args: RobustnessArgs) -> anyhow::Result<ExitCode> {
     let spec = RobustnessSpec::load(&args.spec).map_err(|e| UsageError(format!("{e:#}")))?;
     let outcome = run(&spec, &args.results, args.jobs)?;
     let out = args.results.join(&spec.robustness.name);
-    crate::report::robustness::write(&out, &crate::report::ReportConfig::default())?;
+    let cfg = crate::report::ReportConfig::default();
+    crate::report::robustness::write(&out, &cfg)?;
+    let (axes, cells) = crate::report::robustness::read(&out.join("evaluations.parquet"))?;
+    crate::report::robustness_figures::write(&out, &axes, &cells, &cfg)?;
     println!(
         "{}: {} controllers scored, {} already there -> {} (tables: robustness.md)",
         spec.robustness.name,

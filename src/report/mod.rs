@@ -12,7 +12,7 @@
 //! 4. tables: [`table`] (one table, three renderings), [`columns`] (the columns tables share),
 //!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness`] (from the
 //!    robustness study's evaluations, not from runs).
-//! 5. figures: [`figures`], `trajectories` (figures 7 and 8).
+//! 5. figures: [`figures`], `trajectories` (figures 7 and 8), [`robustness_figures`].
 //! 6. documents: [`claims`] (the statistics, with their tables and figures) and this module,
 //!    [`report()`]: reading the runs and writing every table and figure.
 
@@ -29,6 +29,7 @@ pub mod metrics;
 pub mod pairing;
 pub mod paper;
 pub mod robustness;
+pub mod robustness_figures;
 pub mod run_table;
 pub mod runs;
 pub mod settings;

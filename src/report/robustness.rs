@@ -19,18 +19,20 @@ const FAILS_BELOW: f64 = -40.0;
 
 /// One family's seeds at one point.
 #[derive(Debug, Default, Clone)]
-struct Seeds {
-    x: f64,
-    returns: Vec<f64>,
+pub struct Seeds {
+    /// Where the point lies on its axis.
+    pub x: f64,
+    /// Each seed's SPEC-reward return there.
+    pub returns: Vec<f64>,
     /// Seeds whose actor settles on both axes in at least one episode.
-    settling: usize,
+    pub settling: usize,
 }
 
 /// Every (axis, family) -> its points in axis order.
-type Cells = BTreeMap<(usize, String), Vec<Seeds>>;
+pub type Cells = BTreeMap<(usize, String), Vec<Seeds>>;
 
 /// The median of `v` (NaN if empty).
-fn median(v: &[f64]) -> f64 {
+pub fn median(v: &[f64]) -> f64 {
     let mut s: Vec<f64> = v.to_vec();
     s.sort_by(f64::total_cmp);
     match s.len() {
@@ -41,7 +43,7 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// Reads the evaluations: the axes in order, and each family's seeds at each point.
-fn read(path: &Path) -> anyhow::Result<(Vec<String>, Cells)> {
+pub fn read(path: &Path) -> anyhow::Result<(Vec<String>, Cells)> {
     let file = File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
     let df = ParquetReader::new(file)
         .finish()
