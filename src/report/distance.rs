@@ -27,6 +27,10 @@ pub const NAMES: [&str; 7] = [
     "episodes to the threshold",
 ];
 
+/// The fewest seeds a cell needs for an interval: a percentile bootstrap over fewer draws from
+/// a handful of distinct resamples and says nothing.
+const MIN_SEEDS: usize = 5;
+
 /// How many of [`NAMES`] come from Table 3.
 const TABLE3_NUMBERS: usize = 4;
 
@@ -324,13 +328,13 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
         .map(|(_, i)| i);
     let chosen_seeds = chosen.map(|i| rows[i].seeds.clone());
     for (i, row) in rows.iter_mut().enumerate() {
-        if row.seeds.len() < 2 || taken(&row.seeds).is_none() {
+        if row.seeds.len() < MIN_SEEDS || taken(&row.seeds).is_none() {
             continue;
         }
         row.interval = interval(&[&row.seeds], cfg, |s| taken(&s[0]));
         if let Some(best) = chosen_seeds
             .as_ref()
-            .filter(|best| Some(i) != chosen && best.len() >= 2)
+            .filter(|best| Some(i) != chosen && best.len() >= MIN_SEEDS)
         {
             row.over_chosen = interval(&[&row.seeds, best], cfg, |s| {
                 Some(taken(&s[0])? - taken(&s[1])?)
@@ -345,8 +349,8 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
          sway and heave settling time (a seed that never settles on an axis counts the episode's {never_settled} s) and steady-state \
          error (of the seeds that settle), {} evaluation episodes per seed. Table 2: the mean over seeds of the average reward and \
          reward variance ({}) and of the episodes to a trailing mean of {} (a run that never reaches it counts its length), in the \
-         run's own reward and under the SPEC reward. The intervals resample each cell's seeds ({} resamples): the distance's, and \
-         that of its difference from the chosen cell's (above 0: the choice is decided against this cell).\n\n",
+         run's own reward and under the SPEC reward. The intervals resample each cell's seeds ({} resamples; a cell of {MIN_SEEDS} seeds \
+         or more): the distance's, and that of its difference from the chosen cell's (above 0: the choice is decided against this cell).\n\n",
         base.eval.episodes,
         cfg.late_stage_text(&[base.train.episodes]),
         cfg.threshold,
@@ -368,7 +372,9 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
                 .collect();
             let compared = rows.iter().any(|o| o.over_chosen.is_some());
             let decided = if !compared {
-                "no difference from it has an interval yet (both cells need two seeds)".to_string()
+                format!(
+                    "no difference from it has an interval yet (both cells need {MIN_SEEDS} seeds)"
+                )
             } else if undecided.is_empty() {
                 "decided against every other cell (each difference's interval lies above 0)"
                     .to_string()
