@@ -28,8 +28,8 @@ pub fn run_command(args: RobustnessArgs) -> anyhow::Result<ExitCode> {
     let outcome = run(&spec, &args.results, args.jobs)?;
     let out = args.results.join(&spec.robustness.name);
     let cfg = crate::report::ReportConfig::default();
-    crate::report::robustness::write(&out, &cfg)?;
     let (axes, cells) = crate::report::robustness::read(&out.join("evaluations.parquet"))?;
+    crate::report::robustness::write(&out, &axes, &cells, &cfg)?;
     crate::report::robustness_figures::write(&out, &axes, &cells, &cfg)?;
     println!(
         "{}: {} controllers scored, {} already there -> {} (tables: robustness.md)",

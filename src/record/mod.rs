@@ -7,5 +7,5 @@ pub mod schemas;
 mod weights;
 
 pub use mcap_writer::{McapPosition, McapRecorder};
-pub use parquet::{write_episodes, write_eval};
+pub use parquet::{column, write_episodes, write_eval, write_frame};
 pub use weights::{load_actor, load_critic, save_weights, WeightsError};

@@ -8,11 +8,13 @@ use polars::prelude::*;
 
 use crate::train::{EpisodeRecord, EvalEpisode};
 
+/// Writes `df` to `path` through a temporary file and a rename, off the rayon pool.
+///
 /// Polars parallelises with rayon. Called from a rayon worker (the runner runs one run per
 /// rayon task), its blocking waits would let that worker steal and train other runs before
 /// this write returns, so a finished run would wait for others to be sealed. A plain thread
 /// keeps the write on polars' own pool.
-fn write(path: &Path, df: DataFrame) -> anyhow::Result<()> {
+pub fn write_frame(path: &Path, df: DataFrame) -> anyhow::Result<()> {
     std::thread::scope(|s| {
         s.spawn(|| write_here(path, df))
             .join()
@@ -35,7 +37,8 @@ fn write_here(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
         .with_context(|| format!("cannot rename {} into place", tmp.display()))
 }
 
-fn column<T>(name: &str, values: Vec<T>) -> Column
+/// A named column of `values`.
+pub fn column<T>(name: &str, values: Vec<T>) -> Column
 where
     Series: NamedFrom<Vec<T>, [T]>,
 {
@@ -76,7 +79,7 @@ pub fn write_episodes(path: &Path, episodes: &[EpisodeRecord]) -> anyhow::Result
         columns.push(column("return_spec", o(|e| e.return_spec)));
         columns.push(column("return_spec_final", o(|e| e.return_spec_final)));
     }
-    write(path, DataFrame::new_infer_height(columns)?)
+    write_frame(path, DataFrame::new_infer_height(columns)?)
 }
 
 /// Writes evaluation episodes: one row per (p, episode) with the Tables 3/4 metrics, and a last
@@ -109,5 +112,5 @@ pub fn write_eval(path: &Path, episodes: &[EvalEpisode]) -> anyhow::Result<()> {
         let spec = episodes.iter().map(|e| e.return_spec).collect::<Vec<_>>();
         columns.push(column("return_spec", spec));
     }
-    write(path, DataFrame::new_infer_height(columns)?)
+    write_frame(path, DataFrame::new_infer_height(columns)?)
 }

@@ -196,9 +196,13 @@ fn breaking_table(axes: &[String], cells: &Cells, families: &[String]) -> Table 
 }
 
 /// Writes `robustness.{md,csv,tex}` (the breaking points) and `robustness_axis_<k>.{md,csv,tex}`
-/// (each axis's medians) into `dir`, from `dir/evaluations.parquet`; returns the Markdown.
-pub fn write(dir: &Path, cfg: &ReportConfig) -> anyhow::Result<String> {
-    let (axes, cells) = read(&dir.join("evaluations.parquet"))?;
+/// (each axis's medians) into `dir`, from the evaluations [`read`] gives; returns the Markdown.
+pub fn write(
+    dir: &Path,
+    axes: &[String],
+    cells: &Cells,
+    cfg: &ReportConfig,
+) -> anyhow::Result<String> {
     let mut families: Vec<String> = cells.keys().map(|(_, f)| f.clone()).collect();
     families.sort();
     families.dedup();
@@ -210,7 +214,7 @@ pub fn write(dir: &Path, cfg: &ReportConfig) -> anyhow::Result<String> {
          over its seeds falls below {FAILS_BELOW}, and, after the slash, those where none of its seeds settles on both axes in any \
          episode. Each axis's medians with {pct} intervals over seeds: `robustness_axis_<k>.md`.\n\n"
     );
-    md += &breaking_table(&axes, &cells, &families).write_all(
+    md += &breaking_table(axes, cells, &families).write_all(
         dir,
         "robustness",
         &intro,

@@ -7,6 +7,7 @@ use std::path::Path;
 use anyhow::Context;
 use polars::prelude::*;
 
+use crate::record::{column, write_frame};
 use crate::train::ControllerReport;
 
 /// One controller scored at one point.
@@ -30,13 +31,6 @@ pub struct RobustnessRow {
     pub report: ControllerReport,
 }
 
-fn series<T>(name: &str, values: Vec<T>) -> Column
-where
-    Series: NamedFrom<Vec<T>, [T]>,
-{
-    Series::new(name.into(), values).into()
-}
-
 /// Writes `rows` to `path` through a temporary file and a rename.
 pub fn write_rows(path: &Path, rows: &[RobustnessRow]) -> anyhow::Result<()> {
     let s = |g: fn(&RobustnessRow) -> String| rows.iter().map(g).collect::<Vec<String>>();
@@ -48,36 +42,36 @@ pub fn write_rows(path: &Path, rows: &[RobustnessRow]) -> anyhow::Result<()> {
             .collect::<Vec<Option<f64>>>()
     };
     let df = DataFrame::new_infer_height(vec![
-        series("controller", s(|r| r.controller.clone())),
-        series("family", s(|r| r.family.clone())),
-        series("seed", rows.iter().map(|r| r.seed).collect::<Vec<u64>>()),
-        series("axis", s(|r| r.axis.clone())),
-        series(
+        column("controller", s(|r| r.controller.clone())),
+        column("family", s(|r| r.family.clone())),
+        column("seed", rows.iter().map(|r| r.seed).collect::<Vec<u64>>()),
+        column("axis", s(|r| r.axis.clone())),
+        column(
             "point",
             rows.iter().map(|r| r.point as u64).collect::<Vec<u64>>(),
         ),
-        series("x", rows.iter().map(|r| r.x).collect::<Vec<f64>>()),
-        series("setting", s(|r| r.setting.clone())),
-        series(
+        column("x", rows.iter().map(|r| r.x).collect::<Vec<f64>>()),
+        column("setting", s(|r| r.setting.clone())),
+        column(
             "episodes",
             rows.iter()
                 .map(|r| r.report.episodes as u64)
                 .collect::<Vec<u64>>(),
         ),
-        series("return_spec", f(|r| r.return_mean)),
-        series("return_std", f(|r| r.return_std)),
-        series("settling_time_y", o(|r| r.settling_time_y)),
-        series("settling_time_z", o(|r| r.settling_time_z)),
-        series("settled_fraction_y", f(|r| r.settled_fraction_y)),
-        series("settled_fraction_z", f(|r| r.settled_fraction_z)),
-        series("steady_state_error_y", o(|r| r.steady_state_error_y)),
-        series("steady_state_error_z", o(|r| r.steady_state_error_z)),
-        series("overshoot_y", o(|r| r.overshoot_y)),
-        series("overshoot_z", o(|r| r.overshoot_z)),
-        series("mean_abs_y", o(|r| r.mean_abs_y)),
-        series("mean_abs_z", o(|r| r.mean_abs_z)),
-        series("msd_y", o(|r| r.msd_y)),
-        series("msd_z", o(|r| r.msd_z)),
+        column("return_spec", f(|r| r.return_mean)),
+        column("return_std", f(|r| r.return_std)),
+        column("settling_time_y", o(|r| r.settling_time_y)),
+        column("settling_time_z", o(|r| r.settling_time_z)),
+        column("settled_fraction_y", f(|r| r.settled_fraction_y)),
+        column("settled_fraction_z", f(|r| r.settled_fraction_z)),
+        column("steady_state_error_y", o(|r| r.steady_state_error_y)),
+        column("steady_state_error_z", o(|r| r.steady_state_error_z)),
+        column("overshoot_y", o(|r| r.overshoot_y)),
+        column("overshoot_z", o(|r| r.overshoot_z)),
+        column("mean_abs_y", o(|r| r.mean_abs_y)),
+        column("mean_abs_z", o(|r| r.mean_abs_z)),
+        column("msd_y", o(|r| r.msd_y)),
+        column("msd_z", o(|r| r.msd_z)),
     ])?;
     write_frame(path, df)
 }
@@ -101,19 +95,4 @@ pub fn gather(files: &[std::path::PathBuf], path: &Path) -> anyhow::Result<()> {
     let mut df = all.context("no controller was scored")?;
     df.rechunk_mut();
     write_frame(path, df)
-}
-
-fn write_frame(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
-    let tmp = path.with_extension("parquet.tmp");
-    {
-        let file =
-            File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-        ParquetWriter::new(file)
-            .with_compression(ParquetCompression::Zstd(None))
-            .finish(&mut df)
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-        File::open(&tmp)?.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} into place", tmp.display()))
 }
