@@ -181,11 +181,17 @@ impl LargeEffect {
 /// 1997, eq. 4.11). It agrees with the percentile interval: that interval at confidence c
 /// excludes 1/2 about when this is below 1 - c.
 pub fn bootstrap_p_value(resamples: &[f64]) -> f64 {
+    bootstrap_p_value_at(resamples, 0.5)
+}
+
+/// The two-sided bootstrap p-value of "the statistic = `null`", as [`bootstrap_p_value`]
+/// gives it for 1/2 (a difference's null is 0).
+pub fn bootstrap_p_value_at(resamples: &[f64], null: f64) -> f64 {
     if resamples.is_empty() {
         return f64::NAN;
     }
-    let below = resamples.iter().filter(|&&s| s <= 0.5).count();
-    let above = resamples.iter().filter(|&&s| s >= 0.5).count();
+    let below = resamples.iter().filter(|&&s| s <= null).count();
+    let above = resamples.iter().filter(|&&s| s >= null).count();
     let b = resamples.len() as f64;
     (2.0 * (1 + below.min(above)) as f64 / (b + 1.0)).min(1.0)
 }

@@ -14,6 +14,7 @@ use crate::experiment::RunState;
 use crate::replay::Algorithm;
 
 /// One line of a panel: label, colour, and per-episode (mean, lo, hi).
+#[derive(Clone)]
 pub struct Band {
     /// Legend label.
     pub label: String,
@@ -39,6 +40,9 @@ pub struct Axes<'a> {
     pub x_step: f64,
     /// X value of the first point.
     pub x_origin: f64,
+    /// The label of each point's tick, where the points are not numbers on a scale (empty:
+    /// the x values themselves).
+    pub x_ticks: &'a [String],
     /// Y-axis label.
     pub y_label: &'a str,
     /// A horizontal reference line (the -40 threshold, or 0).
@@ -151,12 +155,29 @@ where
         // Ticks as a reader writes them: integers where the axis counts, no "-0".
         let x_digits = if axes.x_step.fract() == 0.0 { 0 } else { 1 };
         let y_digits = digits_for(y_max - y_min);
-        let x_fmt = move |v: &f64| tick(*v, x_digits);
+        let named = |v: &f64| {
+            let i = (*v - axes.x_origin) / axes.x_step;
+            let near = (i - i.round()).abs() < 1e-6 && i >= -0.5;
+            let label = near.then(|| axes.x_ticks.get(i.round() as usize)).flatten();
+            label.cloned().unwrap_or_default()
+        };
+        let x_fmt = move |v: &f64| {
+            if axes.x_ticks.is_empty() {
+                tick(*v, x_digits)
+            } else {
+                named(v)
+            }
+        };
         let y_fmt = move |v: &f64| tick(*v, y_digits);
         chart
             .configure_mesh()
             .x_desc(axes.x_label)
             .y_desc(axes.y_label)
+            .x_labels(if axes.x_ticks.is_empty() {
+                11
+            } else {
+                axes.x_ticks.len()
+            })
             .x_label_formatter(&x_fmt)
             .y_label_formatter(&y_fmt)
             .light_line_style(WHITE.mix(0.0))
@@ -245,18 +266,28 @@ fn tick(v: f64, digits: usize) -> String {
 /// Writes `stem.png` and `stem.svg` of the panels.
 pub fn save(dir: &Path, stem: &str, panels: &[Panel], axes: &Axes<'_>) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let size = (520 * panels.len().max(1) as u32, 440);
     draw(
-        BitMapBackend::new(&dir.join(format!("{stem}.png")), size).into_drawing_area(),
+        BitMapBackend::new(&dir.join(format!("{stem}.png")), size(panels)).into_drawing_area(),
         panels,
         axes,
     )?;
+    save_svg(dir, stem, panels, axes)
+}
+
+/// Writes `stem.svg` of the panels only (for figures many enough that their PNGs would weigh
+/// on the repository: an SVG is a fifth of the PNG's size, and compresses).
+pub fn save_svg(dir: &Path, stem: &str, panels: &[Panel], axes: &Axes<'_>) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
     draw(
-        SVGBackend::new(&dir.join(format!("{stem}.svg")), size).into_drawing_area(),
+        SVGBackend::new(&dir.join(format!("{stem}.svg")), size(panels)).into_drawing_area(),
         panels,
         axes,
-    )?;
-    Ok(())
+    )
+}
+
+/// A figure's size in pixels: 520 x 440 a panel, side by side.
+fn size(panels: &[Panel]) -> (u32, u32) {
+    (520 * panels.len().max(1) as u32, 440)
 }
 
 /// A colour per line: the algorithm's where each algorithm has one setting, else a palette.
@@ -337,6 +368,7 @@ pub fn learning_curves(
         x_label: "episode",
         x_step: 1.0,
         x_origin: 0.0,
+        x_ticks: &[],
         y_label: &label,
         reference: Some(cfg.threshold),
         // The converged region and the way there; a collapse shows as a line on the floor.

@@ -7,11 +7,12 @@
 //! 1. runs, the records: [`metrics`] (per-run metrics), [`runs`] (finding runs and reading
 //!    their records) and [`settings`] (`report.*`, [`ReportConfig`]).
 //! 2. cells, the runs grouped: [`cells`] (cells and settings of the plan), [`controllers`]
-//!    (the controller tests grouped by cell), [`paper`] (the paper's numbers by cell).
+//!    (the controller tests grouped by cell), [`paper`] (the paper's numbers by cell),
+//!    [`robustness_cells`] (the robustness study's evaluations grouped by family).
 //! 3. statistics: [`stats`], [`survival`], [`pairing`], [`decide`], [`comparison`].
 //! 4. tables: [`table`] (one table, three renderings), [`columns`] (the columns tables share),
-//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness`] (from the
-//!    robustness study's evaluations, not from runs).
+//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness_compare`] and
+//!    [`robustness`] (from the robustness study's evaluations, not from runs).
 //! 5. figures: [`figures`], `trajectories` (figures 7 and 8), [`robustness_figures`].
 //! 6. documents: [`claims`] (the statistics, with their tables and figures) and this module,
 //!    [`report()`]: reading the runs and writing every table and figure.
@@ -29,6 +30,8 @@ pub mod metrics;
 pub mod pairing;
 pub mod paper;
 pub mod robustness;
+pub mod robustness_cells;
+pub mod robustness_compare;
 pub mod robustness_figures;
 pub mod run_table;
 pub mod runs;

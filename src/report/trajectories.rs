@@ -83,6 +83,7 @@ pub(super) fn trajectories(
         x_label: "time (s)",
         x_step: base.env.dt,
         x_origin: 0.0,
+        x_ticks: &[],
         y_label: "relative position (m)",
         reference: Some(0.0),
         y_limits: (-2.0, 2.0),
