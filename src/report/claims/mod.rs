@@ -4,6 +4,7 @@
 //! share of late collapses; per p and setting the probability that AERDPG improves on DDPG
 //! and on PER-DDPG; the Kaplan-Meier and performance-profile figures.
 
+mod decomposition;
 mod figures;
 mod improvement;
 mod learners;
@@ -24,6 +25,7 @@ use super::survival::{km_median, Time};
 use super::table::{pretty, raw};
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
+use decomposition::decomposition;
 use figures::figures;
 use improvement::improvement;
 use learners::learners;
@@ -140,8 +142,8 @@ fn episodes_text(e: Option<f64>) -> String {
 }
 
 /// Writes `statistics`, `improvement`, `verdicts`, with `report.reference` set
-/// `over_reference` and `over_reference_across_p`, and with cells of both learners `learners`
-/// (each as `.md`, `.csv` and `.tex`), and the
+/// `over_reference` and `over_reference_across_p`, with cells of both learners `learners`,
+/// with TD3's sampling x loss square `decomposition` (each as `.md`, `.csv` and `.tex`), and the
 /// figures `episodes_to_threshold` and `performance_profile` into `out`; returns the Markdown.
 pub fn write(
     out: &Path,
@@ -291,12 +293,18 @@ pub fn write(
     // Tables this report does not write are removed, lest an earlier report's be read as its.
     remove_tables(
         out,
-        &["over_reference", "over_reference_across_p", "learners"],
+        &[
+            "over_reference",
+            "over_reference_across_p",
+            "learners",
+            "decomposition",
+        ],
     )?;
     if !cfg.reference.is_empty() {
         md += &over_reference(out, &cells, cfg)?;
     }
     md += &learners(out, &cells, cfg)?;
+    md += &decomposition(out, &cells, cfg)?;
     figures(out, &cells, cfg)?;
     Ok(md)
 }
