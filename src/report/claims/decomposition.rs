@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use super::CellRuns;
+use super::{sooner, CellRuns};
 use crate::agent::LossKind;
 use crate::replay::Algorithm;
 use crate::report::columns::{decision_columns, decisions_note};
@@ -16,15 +16,13 @@ use crate::report::comparison::{decided, Decided, Improvement, Words};
 use crate::report::format::pretty;
 use crate::report::settings::{ReportConfig, Resamples};
 use crate::report::stats::{bootstrap, percentile_interval, probability_of_improvement};
-use crate::report::survival::Time;
 
 /// What a run is scored by in a comparison.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Measure {
     /// Its late-stage score (a failed run scores worst).
     Score,
-    /// How soon it reached the threshold: minus the episode, a run that never did counting
-    /// one past its length (so that two such runs tie).
+    /// How soon it reached the threshold ([`sooner`]).
     Sooner,
 }
 
@@ -46,15 +44,9 @@ impl Measure {
     fn values(self, c: &CellRuns) -> Vec<f64> {
         match self {
             Measure::Score => c.scores(),
-            Measure::Sooner => c.times().iter().map(sooner).collect(),
+            Measure::Sooner => c.runs.iter().map(|(_, m)| sooner(m)).collect(),
         }
     }
-}
-
-/// How soon a run reached the threshold, higher sooner: minus the episode, one past its length
-/// if it never did.
-fn sooner(t: &Time) -> f64 {
-    -(t.event.unwrap_or(t.length + 1) as f64)
 }
 
 /// The effective loss of a cell's runs (None if they differ or have no config).
@@ -264,25 +256,4 @@ pub(super) fn decomposition(
     );
     let md = t.write_all(out, "decomposition", &intro, "LAP taken apart")?;
     Ok(format!("\n{md}"))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn reaching_sooner_ranks_reached_runs_above_censored_ones_and_ties_those() {
-        let t = |event| Time {
-            event,
-            length: 2000,
-        };
-        // Reached at 500 beats reached at 1500 beats reached at 2000 beats never.
-        let v: Vec<f64> = [Some(500), Some(1500), Some(2000), None]
-            .map(|e| sooner(&t(e)))
-            .to_vec();
-        assert!(v.windows(2).all(|w| w[0] > w[1]), "{v:?}");
-        // Two never-reached runs tie: P = 1/2.
-        let never = [sooner(&t(None))];
-        assert_eq!(probability_of_improvement(&never, &never), 0.5);
-    }
 }

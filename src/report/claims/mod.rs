@@ -136,6 +136,15 @@ fn km_median_ci(times: &[Time], cfg: &ReportConfig) -> (Option<f64>, Option<f64>
     (reached(lo), reached(hi))
 }
 
+/// How soon a run reached the threshold, higher sooner, so that one probability of improvement
+/// reads it: minus the episode, a run that never reached it (censored) behind every run that
+/// did and tied with every other that did not (a run that diverged counts as reached if it
+/// reached the threshold first).
+fn sooner(m: &RunMetrics) -> f64 {
+    m.episodes_to_threshold
+        .map_or(f64::NEG_INFINITY, |e| -(e as f64))
+}
+
 /// An episode (or a bound between two, rounded) for a pretty cell.
 fn episodes_text(e: Option<f64>) -> String {
     e.map_or("not reached".into(), |e| pretty(Some(e), 0))
@@ -347,7 +356,29 @@ fn remove_tables(out: &Path, stems: &[&str]) -> std::io::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::{km_median_ci, ReportConfig, Time};
+    use super::{km_median_ci, sooner, ReportConfig, RunMetrics, Time};
+    use crate::report::stats::probability_of_improvement;
+
+    #[test]
+    fn reaching_sooner_ranks_reached_runs_first_and_ties_the_censored() {
+        let run = |episodes_to_threshold| RunMetrics {
+            average_reward: -30.0,
+            reward_variance: 40.0,
+            late_median: -30.0,
+            late_trailing_min: f64::NAN,
+            episodes_to_threshold,
+            episodes: 2000,
+            episodes_to_threshold_raw: episodes_to_threshold,
+        };
+        // Reached at 500 beats reached at 1500 beats reached at 2000 beats never.
+        let v: Vec<f64> = [Some(500), Some(1500), Some(2000), None]
+            .map(|e| sooner(&run(e)))
+            .to_vec();
+        assert!(v.windows(2).all(|w| w[0] > w[1]), "{v:?}");
+        // Two runs that never reached it tie: P = 1/2.
+        let never = [sooner(&run(None))];
+        assert_eq!(probability_of_improvement(&never, &never), 0.5);
+    }
 
     fn times(events: &[Option<usize>]) -> Vec<Time> {
         events

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{cell_columns, failed, readings_note_of, same_cell, CellRuns};
+use super::{cell_columns, failed, readings_note_of, same_cell, sooner, CellRuns};
 use crate::replay::Algorithm;
 use crate::report::columns::{decision_columns, decisions_note};
 use crate::report::comparison::{decided, Decided, Improvement, Words};
@@ -34,18 +34,13 @@ impl Claim {
     }
 
     /// A run's value for the claim, higher meaning better for it (so that one probability of
-    /// improvement decides every claim): minus the episodes to the threshold, a run that never
-    /// reached it (censored) behind every run that did and tied with the others (a run that
-    /// diverged counts as reached if it reached the threshold first); the average reward; minus
-    /// the variance. A failed run, or a value that is not a number, is worst.
+    /// improvement decides every claim): [`sooner`]; the average reward; minus the variance. A failed run, or a value that is not a number, is worst.
     fn value(self, failed: bool, m: &RunMetrics) -> f64 {
         if failed && self != Claim::Sooner {
             return f64::NEG_INFINITY;
         }
         let v = match self {
-            Claim::Sooner => m
-                .episodes_to_threshold
-                .map_or(f64::NEG_INFINITY, |e| -(e as f64)),
+            Claim::Sooner => sooner(m),
             Claim::HigherReward => m.average_reward,
             Claim::LowerVariance => -m.reward_variance,
         };
