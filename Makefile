@@ -95,7 +95,7 @@ reports: build
 	report samplers-400; \
 	report sb3-crosscheck --set report.late_from=0.667; \
 	report reward-readings --set report.reference=variant=spec; \
-	report sound-learners; \
+	report sound-learners --beside $(RESULTS)/table2; \
 	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
 	report fidelity --with $(RESULTS)/table2 --only env.p=0 --only algorithm=aerdpg --set report.distance=true; \
 	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25

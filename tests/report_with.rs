@@ -290,3 +290,67 @@ fn a_cell_split_between_two_directories_reads_the_same_either_way_round() {
     let t = read_csv(&pooled(&early, "late").join("table2.csv"));
     assert_eq!(numbers(&t, "seeds_done"), vec![6.0, 6.0], "{t}");
 }
+
+#[test]
+fn a_studys_claims_stand_beside_anothers_claim_by_claim() {
+    let dir = tempfile::tempdir().unwrap();
+    let results = dir.path().join("results");
+    for (name, agent) in [("paper", ""), ("td3", "learner = \"td3\"\n")] {
+        let spec = Tiny {
+            name,
+            seeds: 3,
+            algorithms: &["ddpg", "aerdpg"],
+            p: &[0.0],
+            agent,
+            ..Tiny::report_sized()
+        };
+        let spec_path = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&spec_path, spec.toml()).unwrap();
+        common::run_ok(&spec_path, &results, "2");
+    }
+    let (paper, td3) = (results.join("paper"), results.join("td3"));
+    // The other report must exist first; the error names the file it needs.
+    let out = report(&[&td3, Path::new("--beside"), &paper]);
+    assert!(!out.status.success());
+    let err = common::stderr(&out);
+    assert!(
+        err.contains(&paper.join("verdicts.csv").display().to_string())
+            && err.contains("report that directory first"),
+        "{err}"
+    );
+    assert!(report(&[&paper]).status.success());
+    let out = report(&[&td3, Path::new("--beside"), &paper]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let (ours, theirs) = (
+        read_csv(&td3.join("verdicts.csv")),
+        read_csv(&paper.join("verdicts.csv")),
+    );
+    let beside = read_csv(&td3.join("verdicts_beside.csv"));
+    assert_eq!(beside.height(), ours.height(), "{beside}");
+    let key = |df: &DataFrame, i: usize| ["p", "claim", "other"].map(|c| strings(df, c)[i].clone());
+    for i in 0..beside.height() {
+        // Each row is this report's claim, read as it reads it ...
+        assert_eq!(key(&beside, i), key(&ours, i));
+        assert_eq!(
+            numbers(&beside, "p_better")[i],
+            numbers(&ours, "p_better")[i]
+        );
+        // ... beside the other report's reading of the same claim.
+        let j = (0..theirs.height())
+            .find(|&j| key(&theirs, j) == key(&beside, i))
+            .unwrap();
+        assert_eq!(
+            numbers(&beside, "beside_p_better")[i],
+            numbers(&theirs, "p_better")[j]
+        );
+        assert_eq!(
+            strings(&beside, "beside_family_verdict")[i],
+            strings(&theirs, "family_verdict")[j]
+        );
+        // The paper's reading of the claim comes from the report that has the paper's numbers.
+        assert_eq!(
+            strings(&beside, "paper_aerdpg_ahead")[i],
+            strings(&theirs, "paper_aerdpg_ahead")[j]
+        );
+    }
+}

@@ -23,6 +23,11 @@ pub struct ReportArgs {
     /// cell (`learners`).
     #[arg(long = "with", value_name = "DIR")]
     with: Vec<PathBuf>,
+    /// Set this report's verdicts on the paper's Table 2 claims beside those of another
+    /// report (that directory's `verdicts.csv`, e.g. `--beside results/table2`), claim by
+    /// claim: `verdicts_beside.{md,csv,tex}`.
+    #[arg(long, value_name = "DIR")]
+    beside: Option<PathBuf>,
     /// Override a report key, e.g. --set report.bootstrap_reps=2000 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -113,7 +118,10 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
                 .as_ref()
                 .is_some_and(|c| filters.admit(c, r.variant.as_deref()))
     };
-    let md = report(&dirs, &out, &cfg, &select)?;
+    let mut md = report(&dirs, &out, &cfg, &select)?;
+    if let Some(other) = &args.beside {
+        md += &crate::report::beside::write(&out, other)?;
+    }
     if args.summary {
         print!("{}", summary(&args.dir, &out, &md));
         return Ok(ExitCode::SUCCESS);

@@ -14,9 +14,11 @@
 //!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness_compare`] and
 //!    [`robustness`] (from the robustness study's evaluations, not from runs).
 //! 5. figures: [`figures`], `trajectories` (figures 7 and 8), [`robustness_figures`].
-//! 6. documents: [`claims`] (the statistics, with their tables and figures) and this module,
-//!    [`report()`]: reading the runs and writing every table and figure.
+//! 6. documents: [`claims`] (the statistics, with their tables and figures), [`beside`] (one
+//!    report's verdicts beside another's) and this module, [`report()`]: reading the runs and
+//!    writing every table and figure.
 
+pub mod beside;
 pub mod cells;
 pub mod claims;
 pub mod columns;
