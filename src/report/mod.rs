@@ -11,8 +11,8 @@
 //!    [`robustness_cells`] (the robustness study's evaluations grouped by family).
 //! 3. statistics: [`stats`], [`survival`], [`pairing`], [`decide`], [`comparison`].
 //! 4. tables: [`table`] (one table, three renderings), [`columns`] (the columns tables share),
-//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness_compare`] and
-//!    [`robustness`] (from the robustness study's evaluations, not from runs).
+//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness_compare`],
+//!    [`robustness_gains`] and [`robustness`] (from the robustness study's evaluations, not from runs).
 //! 5. figures: [`figures`], `trajectories` (figures 7 and 8), [`robustness_figures`].
 //! 6. documents: [`claims`] (the statistics, with their tables and figures), [`beside`] (one
 //!    report's verdicts beside another's) and this module, [`report()`]: reading the runs and
@@ -35,6 +35,7 @@ pub mod robustness;
 pub mod robustness_cells;
 pub mod robustness_compare;
 pub mod robustness_figures;
+pub mod robustness_gains;
 pub mod run_table;
 pub mod runs;
 pub mod settings;

@@ -5,11 +5,14 @@
 use std::path::Path;
 
 use super::format::{pretty, raw};
-use super::robustness_cells::{families, FAILS_BELOW};
+use std::collections::BTreeMap;
+
+use super::robustness_cells::{self, families, FAILS_BELOW, STEADY_STATE_ERROR_Y};
 pub use super::robustness_cells::{median, read, Cells, Seeds};
 use super::robustness_compare::{
     hardest_point, over_pd_note, over_pd_table, pairs_note, pairs_table,
 };
+use super::robustness_gains;
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap, percentile_interval};
 use super::table::Table;
@@ -144,6 +147,52 @@ fn breaking_table(
     t
 }
 
+/// Writes `robustness_gains.{md,csv,tex}`: why each family holds what it holds, from its
+/// controllers' own responses (the experiments of their runs under `dir`'s parent), beside
+/// the offsets the evaluation measured in the same currents.
+fn gains(
+    dir: &Path,
+    axes: &[String],
+    cells: &Cells,
+    families: &[String],
+) -> anyhow::Result<String> {
+    let results = dir.parent().unwrap_or(Path::new("."));
+    let controllers = robustness_cells::controllers(&dir.join("evaluations.parquet"))?;
+    let responses = robustness_gains::responses(results, &controllers)?;
+    let mut measured: BTreeMap<String, [f64; 2]> = BTreeMap::new();
+    for (i, c) in robustness_gains::CURRENTS.iter().enumerate() {
+        let Some((axis, point)) = robustness_cells::point_with_current(dir, [*c, 0.0])? else {
+            continue;
+        };
+        let Some(a) = axes.iter().position(|n| *n == axis) else {
+            continue;
+        };
+        for f in families {
+            if let Some(s) = cells.get(&(a, f.clone())).and_then(|p| p.get(point)) {
+                // The evaluations hold it in millimetres.
+                let sse = median(&s.values[STEADY_STATE_ERROR_Y]) / 1000.0;
+                measured.entry(f.clone()).or_insert([f64::NAN; 2])[i] = sse;
+            }
+        }
+    }
+    let intro = "# Why each family holds what it holds\n\nRead off each controller's own policy with the AUV at rest \
+        (the state of `auvtrack policy`), in the nominal model, medians over each family's controllers. Stiffness: the \
+        sway force per metre of sway offset about the target (the PD's is Y_M Kp = 200 N/m). Offset at a current: where \
+        the controller's sway force balances the current's drag (SPEC §5's station-keeping force), against the steady-state \
+        error the evaluation measured in that current (`robustness_axis_<k>.md`); a force that never balances it within \
+        0.6 m shows no number. Thrust jitter: the RMS change of the sway force from the noiseless action, AUV at rest on \
+        the target, when both observations carry the sensor noise (the state built as the environment builds it, its \
+        direction and speed from their difference).\n\n";
+    Ok(
+        robustness_gains::table(&responses, &measured, families).write_all(
+            dir,
+            "robustness_gains",
+            intro,
+            "Why each family holds what it holds",
+        )?,
+    )
+}
+
 /// Writes `table`'s CSV and LaTeX as `stem.{csv,tex}` in `dir` and returns its Markdown (for a
 /// document of several tables).
 fn write_parts(dir: &Path, stem: &str, table: &Table, caption: &str) -> std::io::Result<String> {
@@ -183,6 +232,7 @@ pub fn write(
         &intro,
         "Where each controller family breaks",
     )?;
+    md += &gains(dir, axes, cells, &families)?;
     for (k, axis) in axes.iter().enumerate() {
         let rows: Vec<(&String, &Vec<Seeds>)> = (families.iter())
             .filter_map(|f| cells.get(&(k, f.clone())).map(|p| (f, p)))

@@ -64,6 +64,9 @@ pub const METRICS: [Metric; 5] = [
     },
 ];
 
+/// The index in [`METRICS`] of the sway steady-state error.
+pub const STEADY_STATE_ERROR_Y: usize = 3;
+
 /// One family's seeds at one point.
 #[derive(Debug, Default, Clone)]
 pub struct Seeds {
@@ -111,6 +114,54 @@ fn episode_seconds(dir: &Path) -> anyhow::Result<f64> {
             path.display()
         ),
     }
+}
+
+/// Each controller of the evaluations at `path` with its family, `(family, controller)`,
+/// sorted, once each.
+pub fn controllers(path: &Path) -> anyhow::Result<Vec<(String, String)>> {
+    let file = File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let df = ParquetReader::new(file)
+        .finish()
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let (family, controller) = (df.column("family")?.str()?, df.column("controller")?.str()?);
+    let mut out: Vec<(String, String)> = (0..df.height())
+        .map(|i| {
+            let text = |c: &StringChunked| c.get(i).unwrap_or_default().to_string();
+            (text(family), text(controller))
+        })
+        .collect();
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+/// The first point, as (axis name, point), of the `points.json` in `dir` whose environment
+/// has the steady current `current` and no gusts, if the study has one.
+pub fn point_with_current(
+    dir: &Path,
+    current: [f64; 2],
+) -> anyhow::Result<Option<(String, usize)>> {
+    let path = dir.join("points.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let points = json["points"].as_array().map_or(&[][..], |p| &p[..]);
+    Ok(points.iter().find_map(|p| {
+        let env = &p["env"];
+        let c: Vec<f64> = env["current"]
+            .as_array()?
+            .iter()
+            .filter_map(|v| v.as_f64())
+            .collect();
+        let calm = env["current_sigma"].as_f64() == Some(0.0);
+        (c == current && calm).then(|| {
+            Some((
+                p["axis"].as_str()?.to_string(),
+                p["point"].as_u64()? as usize,
+            ))
+        })?
+    }))
 }
 
 /// Reads the evaluations at `path`: the axes in order, and each family's seeds at each point.
