@@ -58,20 +58,6 @@ fn number(v: &AnyValue) -> f64 {
     v.try_extract::<f64>().unwrap_or(f64::NAN)
 }
 
-/// P(a > b) with ties one half, over all n m pairs.
-fn mann_whitney(a: &[f64], b: &[f64]) -> f64 {
-    let wins: f64 = a
-        .iter()
-        .flat_map(|x| b.iter().map(move |y| (x, y)))
-        .map(|(x, y)| match x.partial_cmp(y).unwrap() {
-            std::cmp::Ordering::Greater => 1.0,
-            std::cmp::Ordering::Equal => 0.5,
-            std::cmp::Ordering::Less => 0.0,
-        })
-        .sum();
-    wins / (a.len() * b.len()) as f64
-}
-
 #[test]
 fn the_sampling_by_loss_square_is_read_from_the_runs_scores() {
     let dir = tempfile::tempdir().unwrap();
@@ -109,7 +95,7 @@ fn the_sampling_by_loss_square_is_read_from_the_runs_scores() {
         scores.entry(variant).or_default().push(score);
     }
     assert_eq!(scores.len(), 7, "{runs}");
-    let p = |a: &str, b: &str| mann_whitney(&scores[a], &scores[b]);
+    let p = |a: &str, b: &str| common::mann_whitney(&scores[a], &scores[b]);
 
     let t = read_csv(&exp.join("decomposition.csv"));
     let rows: Vec<(String, String, f64)> = column(&t, "measure", text)

@@ -63,20 +63,6 @@ fn numbers(df: &DataFrame, name: &str) -> Vec<f64> {
     (0..c.len()).map(|i| c.get(i).unwrap()).collect()
 }
 
-/// P(a > b) with ties one half, over all n m pairs.
-fn mann_whitney(a: &[f64], b: &[f64]) -> f64 {
-    let wins: f64 = a
-        .iter()
-        .flat_map(|x| b.iter().map(move |y| (x, y)))
-        .map(|(x, y)| match x.partial_cmp(y).unwrap() {
-            std::cmp::Ordering::Greater => 1.0,
-            std::cmp::Ordering::Equal => 0.5,
-            std::cmp::Ordering::Less => 0.0,
-        })
-        .sum();
-    wins / (a.len() * b.len()) as f64
-}
-
 #[test]
 fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler() {
     let dir = tempfile::tempdir().unwrap();
@@ -172,7 +158,7 @@ fn a_td3_study_reported_with_the_paper_learner_compares_the_learners_per_sampler
     for (i, sampler) in samplers.iter().enumerate() {
         let (a, b) = (scores(sampler, "td3"), scores(sampler, "ddpg"));
         assert_eq!((a.len(), b.len()), (3, 3), "{sampler}");
-        let want = mann_whitney(&a, &b);
+        let want = common::mann_whitney(&a, &b);
         assert!(
             (p_better[i] - want).abs() < 1e-12,
             "{sampler}: {} vs {want}",

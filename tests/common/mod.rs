@@ -71,3 +71,18 @@ pub fn read_csv(path: &Path) -> polars::prelude::DataFrame {
         .finish()
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
+
+/// P(a > b) with ties one half, over all n m pairs: the Mann-Whitney statistic, computed
+/// pair by pair as the report's probability of improvement is defined.
+pub fn mann_whitney(a: &[f64], b: &[f64]) -> f64 {
+    let wins: f64 = a
+        .iter()
+        .flat_map(|x| b.iter().map(move |y| (x, y)))
+        .map(|(x, y)| match x.partial_cmp(y).unwrap() {
+            std::cmp::Ordering::Greater => 1.0,
+            std::cmp::Ordering::Equal => 0.5,
+            std::cmp::Ordering::Less => 0.0,
+        })
+        .sum();
+    wins / (a.len() * b.len()) as f64
+}
