@@ -242,7 +242,7 @@ impl<T: Real> Ddpg<T> {
     ) -> UpdateOutcome<'_, T> {
         let n = self.cfg.batch_size;
         assert_eq!(batch.len(), n, "batch size differs from agent.batch_size");
-        self.pack_weights_if_bf16();
+        self.pack_weights();
         // 12: y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1}) [+ clipped noise]) [min over twins]
         self.td_target(batch, rng);
         // 13: update the critic(s) by minimising mean w_i loss(y_i - Q(s_i, a_i))
@@ -414,18 +414,19 @@ impl<T: Real> Ddpg<T> {
         );
     }
 
-    /// Packs the large weights for the bf16 products if the learner runs them and they are not
-    /// packed yet (the first update, or after [`params_mut`](Self::params_mut)).
-    fn pack_weights_if_bf16(&mut self) {
+    /// Packs the large weights for the products that read packs (bf16, or f32 on
+    /// [`crate::nn::f32gemm`]) if they are not packed yet (the first update, or after
+    /// [`params_mut`](Self::params_mut)).
+    fn pack_weights(&mut self) {
         let precision = self.cfg.precision;
         if self.actor_packs.is_none() {
             let (layers, params) = (&self.actor.net.layers, &self.actor.params);
-            self.actor_packs = NetPacks::when_bf16(precision, layers, params, &self.actor_target);
+            self.actor_packs = NetPacks::new(precision, layers, params, &self.actor_target);
         }
         let layers = self.critic.layers().collect::<Vec<_>>();
         for q in std::iter::once(&mut self.q).chain(self.twin.iter_mut().map(|t| &mut t.q)) {
             if q.packs.is_none() {
-                q.packs = NetPacks::when_bf16(precision, layers.clone(), &q.params, &q.target);
+                q.packs = NetPacks::new(precision, layers.clone(), &q.params, &q.target);
             }
         }
     }

@@ -1,7 +1,10 @@
-//! A network's packed bf16 weights and its target's, kept equal to the f32 weights by the
+//! A network's packed weights and its target's (bf16 for the bf16 products, f32 panels for the
+//! f32 ones where [`crate::nn::f32gemm`] computes them), kept equal to the f32 weights by the
 //! optimiser step and the soft update that write them (see [`crate::nn::WeightPacks`]).
 
-use crate::nn::{soft_update_segments, Adam, Dense, Precision, Real, WeightPacks, Weights};
+use crate::nn::{
+    f32gemm, soft_update_segments, Adam, Dense, PackKind, Precision, Real, WeightPacks, Weights,
+};
 
 /// The packs of one network (W^T and W) and of its target (W^T only: it only runs forward).
 #[derive(Debug, Clone)]
@@ -18,20 +21,23 @@ pub(super) enum Which {
 }
 
 impl NetPacks {
-    /// Packs of `layers`' weights in `params` and `target` when the network's products run
-    /// at `precision` bf16 and the learner in f32; None otherwise (nothing to pack for).
-    pub(super) fn when_bf16<'a, T: Real>(
+    /// Packs of `layers`' weights in `params` and `target` in the layout of the products at
+    /// `precision`, when the learner runs in f32 and those products read packs (bf16, or f32
+    /// where [`f32gemm::available`]); None otherwise (nothing to pack for).
+    pub(super) fn new<'a, T: Real>(
         precision: Precision,
         layers: impl IntoIterator<Item = &'a Dense> + Clone,
         params: &[T],
         target: &[T],
     ) -> Option<Self> {
-        if precision != Precision::Bf16 {
-            return None;
-        }
+        let kind = match precision {
+            Precision::Bf16 => PackKind::Bf16,
+            Precision::F32 if f32gemm::available() => PackKind::F32,
+            Precision::F32 => return None,
+        };
         Some(Self {
-            online: WeightPacks::new(layers.clone(), T::f32_slice(params)?, true),
-            target: WeightPacks::new(layers, T::f32_slice(target)?, false),
+            online: WeightPacks::new(layers.clone(), T::f32_slice(params)?, true, kind),
+            target: WeightPacks::new(layers, T::f32_slice(target)?, false, kind),
         })
     }
 }

@@ -47,7 +47,8 @@ pub(crate) fn view_mut<T: Real>(data: &mut [T], rows: usize, cols: usize) -> Vie
 }
 
 /// `c = alpha a b + beta c` on nalgebra views, through matrixmultiply's kernels (or the bf16
-/// ones, as `products` and `packs` decide: see [`Real::gemm_raw`]).
+/// ones, or the f32 panel path, as `products`, `packs` and the CPU decide: see
+/// [`Real::gemm_raw`]).
 ///
 /// (nalgebra's own `gemm` forwards large products to the same kernels but falls back to
 /// column-wise loops below 6 rows or columns; those loops corrupted memory on strided views
@@ -162,7 +163,7 @@ impl Dense {
         batch: usize,
         products: &mut Products,
     ) {
-        let (params, packs) = (weights.params, weights.for_bf16());
+        let (params, packs) = (weights.params, weights.packed());
         let out = self.outputs;
         let bias = &params[self.bias_offset()..self.bias_offset() + out];
         let y = &mut y[..out * batch];
@@ -201,7 +202,7 @@ impl Dense {
         batch: usize,
         products: &mut Products,
     ) {
-        let (params, packs) = (weights.params, weights.for_bf16());
+        let (params, packs) = (weights.params, weights.packed());
         let out = self.outputs;
         let dy = &mut dy[..out * batch];
         self.activation.backprop(&y[..out * batch], dy);

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::bf16gemm::{gemm_bf16, PackedA, PackedB};
 use super::operand::{product_shape, Operand, OperandMut};
-use super::WeightPacks;
+use super::{layout_clock, WeightPacks};
 
 /// How the large matrix products are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -121,17 +121,18 @@ impl Products {
                 PackedB::pack(k, n, sb, rsb, csb),
             )
         });
-        pa.repack(sa, rsa, csa);
+        layout_clock::timed(|| pa.repack(sa, rsa, csa));
         let accumulate = beta == 1.0;
         let (rsc, csc) = (rsc as usize, csc as usize);
-        let packed = packs.and_then(|(packs, params)| packs.find(params, b, (k, n, rsb, csb)));
+        let packed = packs.and_then(|(packs, params)| packs.find_bf16(params, b, (k, n, rsb, csb)));
         match packed {
             Some(packed) => {
                 self.packs_used += 1;
+                layout_clock::count_prepacked();
                 gemm_bf16(pa, packed, sc, rsc, csc, accumulate);
             }
             None => {
-                pb.repack(sb, rsb, csb);
+                layout_clock::timed(|| pb.repack(sb, rsb, csb));
                 gemm_bf16(pa, pb, sc, rsc, csc, accumulate);
             }
         }

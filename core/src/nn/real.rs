@@ -16,7 +16,9 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     /// `C = alpha A B + beta C` with matrixmultiply's kernels (any strides); for f32, large
     /// products in bf16 when the precision of `products` asks for it (their weight operand
     /// taken from `packs`, the packs and the parameters they were made from, when packed
-    /// there), and small ones on a direct kernel of matrixmultiply's arithmetic (the same bits).
+    /// there), small ones on a direct kernel of matrixmultiply's arithmetic (the same bits), and
+    /// on AVX2 + FMA without AVX-512 the other large ones on [`super::f32gemm`] (the same bits,
+    /// the weight operand from `packs` when packed there).
     ///
     /// # Safety
     /// The operands' pointers must address matrices of their shapes and strides, and the span
@@ -55,7 +57,8 @@ impl Real for f32 {
         // SAFETY: forwarded from the caller.
         unsafe {
             let taken = products.try_bf16(alpha, a, b, beta, c, packs)
-                || super::small_gemm::try_small(alpha, a, b, beta, c);
+                || super::small_gemm::try_small(alpha, a, b, beta, c)
+                || super::f32gemm::try_gemm(alpha, a, b, beta, c, packs);
             if !taken {
                 let (m, k, n) = product_shape(&a, &b, &c);
                 matrixmultiply::sgemm(

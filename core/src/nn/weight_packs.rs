@@ -1,20 +1,61 @@
-//! bf16 copies of a network's large weight matrices, packed for the bf16 products and
-//! refreshed by the optimiser in the pass that writes the weights.
+//! Copies of a network's large weight matrices in the layout their products' kernels read,
+//! refreshed by the optimiser in the pass that writes the weights: bf16 packs for the bf16
+//! products, f32 panels for the f32 ones ([`super::f32gemm`]).
 //!
-//! Without them every large product packs its weight operand from f32 first: twelve 256 x 256
+//! Without them every large product lays out its weight operand first: twelve 256 x 256
 //! packs an update, each reading its weights back from memory (the learner's 4 MB of state does
 //! not fit in L2). With them, [`super::Adam::step_segments`] updates 32 input columns of a weight
 //! matrix at a time and the packing reads them while they are still in L1. A pack holds exactly
 //! what packing the weights then would give, so results do not change by a bit.
 //!
-//! A network's passes take its parameters and their packs together ([`Weights`]); a bf16
-//! product whose B operand is one of the packed matrices, in the layout packed, uses the pack
+//! A network's passes take its parameters and their packs together ([`Weights`]); a product
+//! whose weight operand is one of the packed matrices, in the layout packed, uses the pack
 //! instead of packing.
 
 use std::ops::Range;
 
 use super::bf16gemm::PackedB;
-use super::{Dense, Real};
+use super::f32gemm::Panels;
+use super::{layout_clock, Dense, Real};
+
+/// The layout the packs are in: the kernels of one precision's products.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PackKind {
+    /// bf16, for the bf16 products' B operand.
+    Bf16,
+    /// f32 panels, for the f32 products' A operand (seen as A^T: the same matrices).
+    F32,
+}
+
+/// One packed matrix (`K x N`, as [`PackedB::pack`] and [`Panels::pack`] take it).
+#[derive(Clone)]
+enum Pack {
+    Bf16(PackedB),
+    F32(Panels),
+}
+
+impl Pack {
+    fn new(kind: PackKind, (k, n): (usize, usize), src: &[f32], (rs, cs): (usize, usize)) -> Self {
+        match kind {
+            PackKind::Bf16 => Pack::Bf16(PackedB::pack(k, n, src, rs, cs)),
+            PackKind::F32 => Pack::F32(Panels::pack(k, n, src, rs, cs)),
+        }
+    }
+
+    fn repack_rows(&mut self, src: &[f32], rs: usize, cs: usize, rows: Range<usize>) {
+        match self {
+            Pack::Bf16(p) => p.repack_rows(src, rs, cs, rows),
+            Pack::F32(p) => p.repack_rows(src, rs, cs, rows),
+        }
+    }
+
+    fn repack_columns(&mut self, src: &[f32], rs: usize, cs: usize, cols: Range<usize>) {
+        match self {
+            Pack::Bf16(p) => p.repack_columns(src, rs, cs, cols),
+            Pack::F32(p) => p.repack_columns(src, rs, cs, cols),
+        }
+    }
+}
 
 /// One large weight matrix: column-major `outputs x inputs` at `offset`.
 #[derive(Clone)]
@@ -22,10 +63,11 @@ struct Block {
     offset: usize,
     outputs: usize,
     inputs: usize,
-    /// W^T (K = inputs, N = outputs), the B operand of the forward product.
-    forward: PackedB,
-    /// W (K = outputs, N = inputs), the B operand of the input gradient, when packed.
-    backward: Option<PackedB>,
+    /// W^T (K = inputs, N = outputs): the forward product's B (bf16, computing C^T) or A^T
+    /// (f32).
+    forward: Pack,
+    /// W (K = outputs, N = inputs), the same for the input gradient, when packed.
+    backward: Option<Pack>,
 }
 
 /// The packed weights of one parameter vector.
@@ -52,12 +94,14 @@ const COLUMNS: usize = 32;
 const MIN_SIZE: usize = 32;
 
 impl WeightPacks {
-    /// Packs of the weight blocks of `layers` large enough for the bf16 products, from
-    /// `params`; `backward` also packs W for the input gradients (not needed for a target).
+    /// Packs in `kind`'s layout of the weight blocks of `layers` large enough for the packed
+    /// products, from `params`; `backward` also packs W for the input gradients (not needed for
+    /// a target).
     pub fn new<'a>(
         layers: impl IntoIterator<Item = &'a Dense>,
         params: &[f32],
         backward: bool,
+        kind: PackKind,
     ) -> Self {
         let mut blocks = Vec::new();
         for layer in layers {
@@ -70,8 +114,9 @@ impl WeightPacks {
                         offset,
                         outputs,
                         inputs,
-                        forward: PackedB::pack(inputs, outputs, w, outputs, 1),
-                        backward: backward.then(|| PackedB::pack(outputs, inputs, w, 1, outputs)),
+                        forward: Pack::new(kind, (inputs, outputs), w, (outputs, 1)),
+                        backward: backward
+                            .then(|| Pack::new(kind, (outputs, inputs), w, (1, outputs))),
                     });
                 }
                 offset += outputs * inputs;
@@ -111,21 +156,50 @@ impl WeightPacks {
             b.outputs,
             &params[b.offset..b.offset + b.outputs * b.inputs],
         );
-        b.forward.repack_rows(w, out, 1, columns.clone());
-        if let Some(backward) = &mut b.backward {
-            backward.repack_columns(w, 1, out, columns);
+        layout_clock::timed(|| {
+            b.forward.repack_rows(w, out, 1, columns.clone());
+            if let Some(backward) = &mut b.backward {
+                backward.repack_columns(w, 1, out, columns);
+            }
+        })
+    }
+
+    /// The bf16 pack standing in for the B operand at `data` (K x N, strides `rs`, `cs`) of a
+    /// product, if that operand is one of the matrices packed from `params` in the layout
+    /// packed (`params` must be the vector the packs were made from, unchanged since).
+    pub(crate) fn find_bf16(
+        &self,
+        params: &[f32],
+        data: *const f32,
+        shape: (usize, usize, usize, usize),
+    ) -> Option<&PackedB> {
+        match self.find(params, data, shape)? {
+            Pack::Bf16(p) => Some(p),
+            Pack::F32(_) => None,
         }
     }
 
-    /// The pack standing in for the B operand at `data` (K x N, strides `rs`, `cs`) of a
-    /// product, if that operand is one of the matrices packed from `params` in the layout
-    /// packed (`params` must be the vector the packs were made from, unchanged since).
-    pub(crate) fn find(
+    /// The f32 panels of the matrix at `data` (K x N, strides `rs`, `cs`: a product's A^T), as
+    /// [`find_bf16`](Self::find_bf16).
+    pub(crate) fn find_f32(
+        &self,
+        params: &[f32],
+        data: *const f32,
+        shape: (usize, usize, usize, usize),
+    ) -> Option<&Panels> {
+        match self.find(params, data, shape)? {
+            Pack::F32(p) => Some(p),
+            Pack::Bf16(_) => None,
+        }
+    }
+
+    /// The pack of the matrix at `data` (K x N, strides `rs`, `cs`), either kind.
+    fn find(
         &self,
         params: &[f32],
         data: *const f32,
         (k, n, rs, cs): (usize, usize, usize, usize),
-    ) -> Option<&PackedB> {
+    ) -> Option<&Pack> {
         let bytes = (data as usize).checked_sub(params.as_ptr() as usize)?;
         if bytes % std::mem::size_of::<f32>() != 0 {
             return None;
@@ -143,19 +217,20 @@ impl WeightPacks {
     }
 }
 
-/// A network's parameters as its passes read them: the f32 vector and, for a bf16 network,
-/// the packs of its large weight matrices made from it (unchanged since: the borrow keeps it so).
+/// A network's parameters as its passes read them: the f32 vector and, where its products read
+/// them, the packs of its large weight matrices made from it (unchanged since: the borrow keeps
+/// it so).
 #[derive(Debug, Clone, Copy)]
 pub struct Weights<'a, T> {
     /// The parameters, in the layers' layout.
     pub params: &'a [T],
-    /// Their bf16 packs, if any.
+    /// Their packs, if any.
     pub packs: Option<&'a WeightPacks>,
 }
 
 impl<'a, T: Real> Weights<'a, T> {
-    /// The packs with the f32 parameters they were made from, for the bf16 products.
-    pub(crate) fn for_bf16(self) -> Option<(&'a WeightPacks, &'a [f32])> {
+    /// The packs with the f32 parameters they were made from, for the products.
+    pub(crate) fn packed(self) -> Option<(&'a WeightPacks, &'a [f32])> {
         self.packs.zip(T::f32_slice(self.params))
     }
 }
