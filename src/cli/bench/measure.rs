@@ -72,6 +72,29 @@ fn learner(cfg: &Config) -> (Ddpg<f32>, Batch<f32>) {
 
 /// Updates per second (median of `reps` blocks of `updates`) and FLOPs per update.
 pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, Vec<f64>) {
+    let r = update_rates(cfg, reps, updates);
+    (r.median, r.flops, r.reps)
+}
+
+/// What `bench update` measures.
+#[derive(Debug, Clone)]
+pub struct UpdateRates {
+    /// Updates per second, the median of the blocks.
+    pub median: f64,
+    /// Floating-point operations per update.
+    pub flops: f64,
+    /// Updates per second of each block.
+    pub reps: Vec<f64>,
+    /// The share of the timed blocks spent laying out operands for the products (packing, and
+    /// refreshing packed weights); None where matrixmultiply does it inside its sgemm.
+    pub layout_share: Option<f64>,
+    /// Products per update that read a packed weight instead of laying it out.
+    pub prepacked_per_update: f64,
+}
+
+/// [`updates_per_sec`] with the share of the time spent laying out operands.
+pub fn update_rates(cfg: &Config, reps: usize, updates: usize) -> UpdateRates {
+    use crate::nn::{f32gemm, layout_clock, Precision};
     let _fp = FlushDenormals::enable();
     let (mut agent, batch) = learner(cfg);
     let loss = cfg.critic_loss();
@@ -79,16 +102,22 @@ pub fn updates_per_sec(cfg: &Config, reps: usize, updates: usize) -> (f64, f64, 
     for _ in 0..500 {
         black_box(agent.update(&batch, None, loss, &mut noise).critic_loss);
     }
+    layout_clock::start();
     let (secs, all) = median_secs(reps, || {
         for _ in 0..updates {
             black_box(agent.update(&batch, None, loss, &mut noise).critic_loss);
         }
     });
-    (
-        updates as f64 / secs,
-        agent.update_flops(),
-        all.iter().map(|t| updates as f64 / t).collect(),
-    )
+    let (layout, prepacked) = layout_clock::stop();
+    let timed: f64 = all.iter().sum();
+    let measured = cfg.agent.precision == Precision::Bf16 || f32gemm::available();
+    UpdateRates {
+        median: updates as f64 / secs,
+        flops: agent.update_flops(),
+        reps: all.iter().map(|t| updates as f64 / t).collect(),
+        layout_share: measured.then(|| layout.as_secs_f64() / timed),
+        prepacked_per_update: prepacked as f64 / (all.len() * updates) as f64,
+    }
 }
 
 /// Microseconds per sample-and-update of one batch from a full buffer, per sampler, and of one

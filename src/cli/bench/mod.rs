@@ -72,13 +72,15 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
         Target::Update => {
-            let (median, flops, all) = updates_per_sec(&cfg, reps, 2000);
+            let r = update_rates(&cfg, reps, 2000);
+            let (median, flops, all) = (r.median, r.flops, &r.reps);
             let gflops = median * flops / 1e9;
             let a = &cfg.agent;
             if args.json {
                 println!(
                     "{}",
                     serde_json::json!({ "updates_per_sec": median, "gflops": gflops, "mflop_per_update": flops / 1e6,
+                        "layout_share": r.layout_share, "prepacked_products_per_update": r.prepacked_per_update,
                         "reps": all, "batch_size": a.batch_size, "actor_hidden": a.actor_hidden })
                 );
             } else {
@@ -86,7 +88,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                     "update: {median:.0} updates/s, {gflops:.1} GFLOP/s ({:.1} MFLOP/update; batch {}, actor {:?}, critic {:?}+{:?}->{:?}; median of {reps} x 2000)",
                     flops / 1e6, a.batch_size, a.actor_hidden, a.critic_state_hidden, a.critic_action_hidden, a.critic_joint_hidden
                 );
-                println!("  reps: {}", fmt_list(&all, 1.0, ""));
+                match r.layout_share {
+                    Some(share) => println!(
+                        "  laying out operands: {:.1} % of the time; {:.0} products an update read packed weights",
+                        100.0 * share, r.prepacked_per_update
+                    ),
+                    None => println!("  laying out operands: inside matrixmultiply's sgemm here (not measured)"),
+                }
+                println!("  reps: {}", fmt_list(all, 1.0, ""));
             }
         }
         Target::Replay => {
