@@ -11,6 +11,8 @@ mod avx512;
 pub mod bf16gemm;
 mod dense;
 pub mod f32gemm;
+#[cfg(test)]
+mod gemm_testing;
 pub mod layout_clock;
 mod mlp;
 mod operand;

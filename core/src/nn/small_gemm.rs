@@ -413,30 +413,9 @@ unsafe fn product_avx512(
 #[cfg(test)]
 mod tests {
     use super::try_small;
+    use crate::nn::gemm_testing::{layout, sgemm, values};
     use crate::nn::Strided;
-    use rand::{Rng, RngExt, SeedableRng};
-
-    /// A `rows x cols` operand at a random layout: column-major, row-major or transposed,
-    /// with padding between lines.
-    fn layout(rng: &mut impl Rng, rows: usize, cols: usize) -> (usize, usize, usize) {
-        let pad = rng.random_range(0..3);
-        if rng.random_bool(0.5) {
-            (1, rows + pad, (rows + pad) * cols)
-        } else {
-            (cols + pad, 1, (cols + pad) * rows)
-        }
-    }
-
-    fn values(rng: &mut impl Rng, len: usize) -> Vec<f32> {
-        (0..len)
-            .map(|_| match rng.random_range(0..10) {
-                0 => 0.0,
-                1 => -0.0,
-                2 => rng.random_range(-1e-30..1e-30),
-                _ => rng.random_range(-2.0..2.0),
-            })
-            .collect()
-    }
+    use rand::{RngExt, SeedableRng};
 
     /// Every product the kernel takes equals a scalar evaluation of its chains and
     /// matrixmultiply's FMA kernels bit for bit (and leaves the gaps between C's lines alone);
@@ -465,28 +444,22 @@ mod tests {
             let (rsa, csa, la) = layout(&mut rng, m, k);
             let (rsb, csb, lb) = layout(&mut rng, k, n);
             let (rsc, csc, lc) = layout(&mut rng, m, n);
-            let (a, b) = (values(&mut rng, la), values(&mut rng, lb));
+            let (a, b) = (values(&mut rng, la, false), values(&mut rng, lb, false));
             let beta = if rng.random_bool(0.5) { 1.0 } else { 0.0 };
-            let c0 = values(&mut rng, lc);
+            let c0 = values(&mut rng, lc, false);
             let (mut want, mut got) = (c0.clone(), c0.clone());
+            sgemm(
+                (m, k, n),
+                &a,
+                (rsa, csa),
+                &b,
+                (rsb, csb),
+                beta,
+                &mut want,
+                (rsc, csc),
+            );
             // SAFETY: the operands were allocated with these layouts.
             let took = unsafe {
-                matrixmultiply::sgemm(
-                    m,
-                    k,
-                    n,
-                    1.0,
-                    a.as_ptr(),
-                    rsa as isize,
-                    csa as isize,
-                    b.as_ptr(),
-                    rsb as isize,
-                    csb as isize,
-                    beta,
-                    want.as_mut_ptr(),
-                    rsc as isize,
-                    csc as isize,
-                );
                 try_small(
                     1.0,
                     Strided::new(a.as_ptr(), (m, k), (rsa, csa)),
@@ -561,9 +534,9 @@ mod tests {
                 rng.random_range(1..5),
             );
             let (lda, ldc) = (m + rng.random_range(0..3), m + rng.random_range(0..3));
-            let a = values(&mut rng, (k - 1) * lda + m);
-            let b = values(&mut rng, k * n);
-            let c0 = values(&mut rng, (n - 1) * ldc + m);
+            let a = values(&mut rng, (k - 1) * lda + m, false);
+            let b = values(&mut rng, k * n, false);
+            let c0 = values(&mut rng, (n - 1) * ldc + m, false);
             let accumulate = rng.random_bool(0.5);
             let (mut want, mut got) = (c0.clone(), c0);
             let b_at = |kk: usize, j: usize| b[j * k + kk];
@@ -579,8 +552,8 @@ mod tests {
             // The same chains with A given by rows (K up to 256 here).
             let k = rng.random_range(1..257);
             let lda = k + rng.random_range(0..3);
-            let a = values(&mut rng, (m - 1) * lda + k);
-            let b = values(&mut rng, k * n);
+            let a = values(&mut rng, (m - 1) * lda + k, false);
+            let b = values(&mut rng, k * n, false);
             let (mut want, mut got) = (want.clone(), want);
             let b_at = |kk: usize, j: usize| b[j * k + kk];
             super::product_rows_portable(&a, lda, k, b_at, &mut want, dims, accumulate);
@@ -615,6 +588,7 @@ mod tests {
         ];
         for (m, k, n, sa, sb, sc) in shapes {
             // SAFETY: every operand fits in 256 x 64 elements.
+            // SAFETY: the operands were allocated with these layouts.
             let took = unsafe {
                 try_small(
                     1.0,
