@@ -114,9 +114,9 @@ fn breaking_table(
                 .iter()
                 .map(|p| {
                     let m = median(p.returns());
-                    let decided = interval(p.returns(), cfg).is_none_or(|(_, hi)| hi < FAILS_BELOW);
-                    let reaches =
-                        interval(p.returns(), cfg).is_some_and(|(lo, _)| lo < FAILS_BELOW);
+                    let i = interval(p.returns(), cfg);
+                    let decided = i.is_none_or(|(_, hi)| hi < FAILS_BELOW);
+                    let reaches = i.is_some_and(|(lo, _)| lo < FAILS_BELOW);
                     (
                         p.x,
                         m < FAILS_BELOW && decided,
