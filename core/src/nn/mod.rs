@@ -19,6 +19,7 @@ mod operand;
 mod precision;
 mod real;
 mod small_gemm;
+mod transpose;
 mod weight_packs;
 
 pub use adam::{soft_update, soft_update_segments, Adam, AdamConfig};

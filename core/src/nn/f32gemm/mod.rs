@@ -27,7 +27,6 @@ mod kernel;
 mod panels;
 #[cfg(test)]
 mod tests;
-mod transpose;
 
 use std::cell::RefCell;
 

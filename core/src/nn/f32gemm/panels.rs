@@ -109,8 +109,14 @@ impl Panels {
                 }
             } else if rs == 1 {
                 // Columns contiguous: a transpose.
-                let part = (rows.clone(), c0, lanes, lane0);
-                super::transpose::columns_into_lines(panel, src, cs, part);
+                let part = (rows.clone(), lanes);
+                crate::nn::transpose::columns_into_rows(
+                    &mut panel[lane0..],
+                    WIDTH,
+                    &src[c0 * cs..],
+                    cs,
+                    part,
+                );
             } else {
                 let lines = panel.chunks_exact_mut(WIDTH).skip(rows.start);
                 for (line, r) in lines.zip(rows.clone()) {

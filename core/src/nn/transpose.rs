@@ -1,66 +1,70 @@
-//! Packing a matrix whose columns are contiguous (a weight W, for its W^T panels) into panel
-//! rows: 8 x 8 blocks transposed in AVX2 registers, the rest element by element.
+//! Transposing a matrix whose columns are contiguous into rows (a weight W into its W^T
+//! panels, a small product's A by rows into columns): 8 x 8 blocks transposed in AVX2
+//! registers, the rest element by element.
 
 use std::ops::Range;
 
-use super::panels::WIDTH;
-
-/// Writes `line_r[lane0 + l] = src[r + (c0 + l) * cs]` into `panel` (row r at
-/// `[r * WIDTH..]`) for r in `rows`, l < `lanes`.
-pub(super) fn columns_into_lines(
-    panel: &mut [f32],
+/// Writes `dst[r * ldd + c] = src[r + c * lds]` for r in `rows`, c < `cols`: row r of the
+/// result is the r-th element of each of the `cols` columns of the source.
+pub(crate) fn columns_into_rows(
+    dst: &mut [f32],
+    ldd: usize,
     src: &[f32],
-    cs: usize,
-    (rows, c0, lanes, lane0): (Range<usize>, usize, usize, usize),
+    lds: usize,
+    (rows, cols): (Range<usize>, usize),
 ) {
-    assert!(lane0 + lanes <= WIDTH && rows.end * WIDTH <= panel.len());
-    assert!(lanes == 0 || rows.is_empty() || (c0 + lanes - 1) * cs + rows.end <= src.len());
+    if rows.is_empty() || cols == 0 {
+        return;
+    }
+    assert!((rows.end - 1) * ldd + cols <= dst.len());
+    assert!((cols - 1) * lds + rows.end <= src.len());
     let mut r = rows.start;
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         let blocks = (rows.end - r) / 8;
-        for l in (0..lanes / 8 * 8).step_by(8) {
+        for c0 in (0..cols / 8 * 8).step_by(8) {
             for b in 0..blocks {
                 let r0 = r + 8 * b;
                 // SAFETY: the CPU has AVX2; the block's 8 columns of 8 rows lie in `src`, its
-                // 8 lines of 8 lanes in `panel` (both asserted above).
+                // 8 rows of 8 values in `dst` (both asserted above).
                 unsafe {
                     block_avx2(
-                        src.as_ptr().add((c0 + l) * cs + r0),
-                        cs,
-                        panel.as_mut_ptr().add(r0 * WIDTH + lane0 + l),
+                        src.as_ptr().add(c0 * lds + r0),
+                        lds,
+                        dst.as_mut_ptr().add(r0 * ldd + c0),
+                        ldd,
                     )
                 }
             }
         }
-        // Lanes left over go below; rows left over too.
-        let done = lanes / 8 * 8;
+        // Columns left over go below; rows left over too.
+        let done = cols / 8 * 8;
         for rr in r..r + 8 * blocks {
-            for l in done..lanes {
-                panel[rr * WIDTH + lane0 + l] = src[(c0 + l) * cs + rr];
+            for c in done..cols {
+                dst[rr * ldd + c] = src[c * lds + rr];
             }
         }
         r += 8 * blocks;
     }
     for rr in r..rows.end {
-        for l in 0..lanes {
-            panel[rr * WIDTH + lane0 + l] = src[(c0 + l) * cs + rr];
+        for c in 0..cols {
+            dst[rr * ldd + c] = src[c * lds + rr];
         }
     }
 }
 
-/// One 8 x 8 block: 8 contiguous values of each of 8 columns (`cs` apart) at `src` into 8
-/// lines (`WIDTH` apart) of 8 values at `dst`.
+/// One 8 x 8 block: 8 contiguous values of each of 8 columns (`lds` apart) at `src` into 8
+/// rows (`ldd` apart) of 8 values at `dst`.
 ///
 /// # Safety
 /// The CPU must have AVX2; the block must lie in the buffers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn block_avx2(src: *const f32, cs: usize, dst: *mut f32) {
+unsafe fn block_avx2(src: *const f32, lds: usize, dst: *mut f32, ldd: usize) {
     use std::arch::x86_64::*;
     // SAFETY: (the whole body) the 8 x 8 block lies in the buffers (the caller's contract).
     unsafe {
-        let c: [__m256; 8] = std::array::from_fn(|j| _mm256_loadu_ps(src.add(j * cs)));
+        let c: [__m256; 8] = std::array::from_fn(|j| _mm256_loadu_ps(src.add(j * lds)));
         let t0 = _mm256_unpacklo_ps(c[0], c[1]);
         let t1 = _mm256_unpackhi_ps(c[0], c[1]);
         let t2 = _mm256_unpacklo_ps(c[2], c[3]);
@@ -88,7 +92,7 @@ unsafe fn block_avx2(src: *const f32, cs: usize, dst: *mut f32) {
             _mm256_permute2f128_ps::<0x31>(u3, u7),
         ];
         for (i, v) in rows.into_iter().enumerate() {
-            _mm256_storeu_ps(dst.add(i * WIDTH), v);
+            _mm256_storeu_ps(dst.add(i * ldd), v);
         }
     }
 }
@@ -96,20 +100,22 @@ unsafe fn block_avx2(src: *const f32, cs: usize, dst: *mut f32) {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn columns_become_lines() {
-        let (k, n, cs) = (29, 21, 31);
-        let src: Vec<f32> = (0..n * cs).map(|v| v as f32).collect();
-        for (lane0, lanes, c0) in [(0, 16, 0), (3, 13, 5), (0, 8, 13), (2, 9, 1)] {
-            let mut panel = vec![-1f32; k * super::WIDTH];
-            super::columns_into_lines(&mut panel, &src, cs, (2..k, c0, lanes, lane0));
+    fn columns_become_rows() {
+        let (k, n, lds) = (29, 21, 31);
+        let src: Vec<f32> = (0..n * lds).map(|v| v as f32).collect();
+        for (ldd, c0, cols, first) in [(16, 0, 16, 2), (16, 5, 13, 0), (21, 13, 8, 3), (9, 1, 9, 2)]
+        {
+            let mut dst = vec![-1f32; k * ldd];
+            let from = &src[c0 * lds..];
+            super::columns_into_rows(&mut dst, ldd, from, lds, (first..k, cols));
             for r in 0..k {
-                for l in 0..super::WIDTH {
-                    let want = if r >= 2 && (lane0..lane0 + lanes).contains(&l) {
-                        src[(c0 + l - lane0) * cs + r]
+                for c in 0..ldd {
+                    let want = if r >= first && c < cols {
+                        src[(c0 + c) * lds + r]
                     } else {
                         -1.0
                     };
-                    assert_eq!(panel[r * super::WIDTH + l], want, "({r}, {l})");
+                    assert_eq!(dst[r * ldd + c], want, "({r}, {c}), ldd {ldd}");
                 }
             }
         }
