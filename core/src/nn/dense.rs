@@ -96,11 +96,7 @@ impl Activation {
     /// Turns dL/dy into dL/dz in place, from the activated output y.
     fn backprop<T: Real>(self, y: &[T], dy: &mut [T]) {
         match self {
-            Activation::Relu => dy.iter_mut().zip(y).for_each(|(d, &v)| {
-                if v <= T::zero() {
-                    *d = T::zero();
-                }
-            }),
+            Activation::Relu => T::relu_backprop(y, dy),
             Activation::Tanh => dy
                 .iter_mut()
                 .zip(y)

@@ -13,6 +13,14 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     fn as_f64(self) -> f64;
     /// The slice as f32 values if `Self` is f32 (the bf16 products' packed weights are f32's).
     fn f32_slice(x: &[Self]) -> Option<&[f32]>;
+    /// The ReLU's backward step: `dy` zeroed (+0) where `y <= 0`, kept elsewhere (NaN too).
+    fn relu_backprop(y: &[Self], dy: &mut [Self]) {
+        for (d, &v) in dy.iter_mut().zip(y) {
+            if v <= Self::zero() {
+                *d = Self::zero();
+            }
+        }
+    }
     /// `C = alpha A B + beta C` with matrixmultiply's kernels (any strides); for f32, large
     /// products in bf16 when the precision of `products` asks for it (their weight operand
     /// taken from `packs`, the packs and the parameters they were made from, when packed
@@ -44,6 +52,20 @@ impl Real for f32 {
     }
     fn f32_slice(x: &[Self]) -> Option<&[f32]> {
         Some(x)
+    }
+    fn relu_backprop(y: &[Self], dy: &mut [Self]) {
+        // The compiler makes the loop above masked stores, which AMD cores run an order of
+        // magnitude slower than a select and a whole store.
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX.
+            return unsafe { relu_backprop_avx(y, dy) };
+        }
+        for (d, &v) in dy.iter_mut().zip(y) {
+            if v <= 0.0 {
+                *d = 0.0;
+            }
+        }
     }
     unsafe fn gemm_raw(
         products: &mut Products,
@@ -95,6 +117,33 @@ impl Real for f64 {
             matrixmultiply::dgemm(
                 m, k, n, alpha, a.ptr, a.rs, a.cs, b.ptr, b.rs, b.cs, beta, c.ptr, c.rs, c.cs,
             )
+        }
+    }
+}
+
+/// [`Real::relu_backprop`] for f32, 8 elements a step: `dy & !(y <= 0)` (an ordered compare:
+/// a NaN y keeps its gradient, as the scalar loop does).
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn relu_backprop_avx(y: &[f32], dy: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = y.len().min(dy.len());
+    let whole = n / 8 * 8;
+    for i in (0..whole).step_by(8) {
+        // SAFETY: elements i..i + 8 < n of both slices.
+        unsafe {
+            let v = _mm256_loadu_ps(y.as_ptr().add(i));
+            let d = _mm256_loadu_ps(dy.as_ptr().add(i));
+            let dead = _mm256_cmp_ps::<_CMP_LE_OQ>(v, _mm256_setzero_ps());
+            _mm256_storeu_ps(dy.as_mut_ptr().add(i), _mm256_andnot_ps(dead, d));
+        }
+    }
+    for (d, &v) in dy[whole..n].iter_mut().zip(&y[whole..n]) {
+        if v <= 0.0 {
+            *d = 0.0;
         }
     }
 }
