@@ -280,6 +280,24 @@ fn verify_reproduces_a_record_and_names_what_differs() {
         "{text}"
     );
 
+    // While another process verifies the run (it holds the scratch's claim), verify says so
+    // and leaves the record alone.
+    let id = run.file_name().unwrap().to_str().unwrap();
+    let claim = std::fs::File::create(run.with_file_name(format!(".{id}.claim"))).unwrap();
+    claim.try_lock().unwrap();
+    let before = tree(&run);
+    let out = command(&["verify", run.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_ne!(out.status.code(), Some(0));
+    assert!(
+        stderr(&out).contains("another process is verifying this run"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(before == tree(&run), "the record was touched");
+    drop(claim);
+
     // A directory that holds no record is a usage error.
     let out = command(&["verify", dir.path().to_str().unwrap()])
         .output()

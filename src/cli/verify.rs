@@ -79,6 +79,14 @@ fn check(dir: &Path, done: DoneMarker, keep: bool) -> anyhow::Result<RunCheck> {
     let scratch = RunDir {
         path: parent.join(format!(".{id}.verify")),
     };
+    // Two verifications of one run would write the same scratch directory.
+    let Some(_claim) = scratch.try_claim()? else {
+        anyhow::bail!(
+            "{}: another process is verifying this run now (it holds {}); wait for it to end",
+            dir.display(),
+            scratch.path.with_extension("claim").display()
+        );
+    };
     run_into(&recorded, &scratch).with_context(|| format!("{}: re-running it", dir.display()))?;
     let compare = |name: &str, expected: Option<&String>| -> anyhow::Result<&'static str> {
         let fresh = scratch.file(name);
