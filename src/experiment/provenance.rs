@@ -88,7 +88,7 @@ mod tests {
         let files: Vec<&str> = files.lines().collect();
         for run_code in [
             "core/src/train/training.rs",
-            "core/src/nn/small_gemm.rs",
+            "core/src/nn/small_gemm/avx2.rs",
             "src/experiment/runner.rs",
             "src/record/mod.rs",
             "src/cli/experiment.rs",
