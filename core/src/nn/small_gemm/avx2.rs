@@ -11,16 +11,11 @@ const ROWS: usize = 64;
 /// Registers of chains per block of rows.
 const GROUPS: usize = ROWS / 8;
 
-/// Whether this CPU takes the AVX2 kernel: AVX2 and FMA without AVX-512F (where the
-/// AVX-512 kernels run).
+/// Whether this CPU takes the AVX2 kernel: the CPUs whose large f32 products
+/// [`crate::nn::f32gemm`] computes (AVX2 and FMA without AVX-512F, where the AVX-512 kernels
+/// run).
 pub(super) fn available() -> bool {
-    use std::sync::OnceLock;
-    static AVAILABLE: OnceLock<bool> = OnceLock::new();
-    *AVAILABLE.get_or_init(|| {
-        is_x86_feature_detected!("avx2")
-            && is_x86_feature_detected!("fma")
-            && !is_x86_feature_detected!("avx512f")
-    })
+    crate::nn::f32gemm::available()
 }
 
 /// [`super::Lines::product`] for A by columns, with the chains of 64 rows in eight AVX2
