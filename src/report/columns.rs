@@ -1,9 +1,10 @@
 //! The columns the report's tables share: the leading ones that name each row's cell
 //! ([`CellColumns`]) and the closing ones of every comparing table, what each comparison
-//! decides ([`decision_columns`], explained by [`decisions_note`]).
+//! decides ([`decision_columns`], explained by [`decisions_note`]; with the probability of
+//! improvement before them, [`improvement_columns`]).
 
 use super::cells::{axis_value, varying_axes, CellKey};
-use super::comparison::{Decision, Verdict, MIN_RUNS_FOR_VERDICT};
+use super::comparison::{Decided, Decision, Verdict, MIN_RUNS_FOR_VERDICT};
 use super::decide::LargeEffect;
 use super::settings::ReportConfig;
 use super::table::{pretty, raw, Columns};
@@ -170,6 +171,19 @@ pub fn decision_columns<'a, R>(
                 )
             },
         )
+}
+
+/// `columns` followed by each row's probability of improvement (headed `header`, in the CSV
+/// as `csv`: P and its interval's bounds) and then its [`decision_columns`].
+pub fn improvement_columns<'a, T: 'a>(
+    columns: Columns<'a, Decided<T>>,
+    header: impl Into<String>,
+    csv: &[&str; 3],
+) -> Columns<'a, Decided<T>> {
+    let columns = columns.column(header, csv, |r: &Decided<T>| {
+        (r.better.cell.clone(), r.better.raw().to_vec())
+    });
+    decision_columns(columns, |r: &Decided<T>| &r.decision)
 }
 
 /// The paragraph that explains the [`decision_columns`] in a table's intro, for a family of `family`

@@ -97,19 +97,11 @@ impl Improvement {
 
     /// What the interval decides on its own.
     pub fn verdict(&self) -> Verdict {
-        if self
+        let enough = self
             .strata
             .iter()
-            .any(|&(n, m)| n.min(m) < MIN_RUNS_FOR_VERDICT)
-        {
-            Verdict::TooFewRuns
-        } else if self.lo > 0.5 {
-            Verdict::Better
-        } else if self.hi < 0.5 {
-            Verdict::Worse
-        } else {
-            Verdict::NotResolved
-        }
+            .all(|&(n, m)| n.min(m) >= MIN_RUNS_FOR_VERDICT);
+        Verdict::of_interval((self.lo, self.hi), 0.5, enough)
     }
 }
 
@@ -129,6 +121,31 @@ pub enum Verdict {
     NotResolved,
     /// Fewer than [`MIN_RUNS_FOR_VERDICT`] runs on a side.
     TooFewRuns,
+}
+
+impl Verdict {
+    /// What an interval `(lo, hi)` decides against the value of no effect, `null`: better
+    /// above it, worse below it, unresolved across it; too few runs unless `enough_runs`.
+    pub fn of_interval((lo, hi): (f64, f64), null: f64, enough_runs: bool) -> Self {
+        if !enough_runs {
+            Verdict::TooFewRuns
+        } else if lo > null {
+            Verdict::Better
+        } else if hi < null {
+            Verdict::Worse
+        } else {
+            Verdict::NotResolved
+        }
+    }
+
+    /// This verdict as the family-wise reading keeps it: a decision stands only where Holm's
+    /// `adjusted` p-value is at most `alpha`.
+    pub fn family_wise(self, adjusted: f64, alpha: f64) -> Self {
+        match self {
+            Verdict::Better | Verdict::Worse if adjusted > alpha => Verdict::NotResolved,
+            v => v,
+        }
+    }
 }
 
 /// How a table words its verdicts: what "better" and "worse" mean in it.
@@ -227,10 +244,7 @@ pub fn decisions(family: &[&Improvement], words: Words, cfg: &ReportConfig) -> V
         .zip(adjusted)
         .map(|(i, adj)| {
             let verdict = i.verdict();
-            let family_verdict = match verdict {
-                Verdict::Better | Verdict::Worse if adj > alpha => Verdict::NotResolved,
-                v => v,
-            };
+            let family_verdict = verdict.family_wise(adj, alpha);
             Decision {
                 words,
                 verdict,

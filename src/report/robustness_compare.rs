@@ -3,7 +3,7 @@
 //! every point, and families against each other where the PD is hit hardest, each table read
 //! family-wise.
 
-use super::columns::{decision_columns, decisions_note};
+use super::columns::{decisions_note, improvement_columns};
 use super::comparison::{decided, Decided, Improvement, Verdict, Words, MIN_RUNS_FOR_VERDICT};
 use super::decide::{bootstrap_p_value_at, holm};
 use super::format::raw;
@@ -86,22 +86,8 @@ impl OverPd {
 
     /// The verdict of the interval alone, and kept family-wise at Holm's `adjusted` p-value.
     fn verdicts(&self, adjusted: f64, cfg: &ReportConfig) -> (Verdict, Verdict) {
-        let verdict = if !self.decidable() {
-            Verdict::TooFewRuns
-        } else if self.lo > 0.0 {
-            Verdict::Better
-        } else if self.hi < 0.0 {
-            Verdict::Worse
-        } else {
-            Verdict::NotResolved
-        };
-        let family = match verdict {
-            Verdict::Better | Verdict::Worse if adjusted > 1.0 - cfg.confidence => {
-                Verdict::NotResolved
-            }
-            v => v,
-        };
-        (verdict, family)
+        let verdict = Verdict::of_interval((self.lo, self.hi), 0.0, self.decidable());
+        (verdict, verdict.family_wise(adjusted, 1.0 - cfg.confidence))
     }
 }
 
@@ -265,13 +251,8 @@ pub fn pairs_table(cells: &Cells, axis: usize, families: &[String], cfg: &Report
         })
         .column("second", &["second"], |r: &Decided<Pair>| {
             (r.of.b.clone(), vec![r.of.b.clone()])
-        })
-        .column(
-            "P(first > second)",
-            &["p", "lo", "hi"],
-            |r: &Decided<Pair>| (r.better.cell.clone(), r.better.raw().to_vec()),
-        );
-    let mut t = decision_columns(columns, |r: &Decided<Pair>| &r.decision).table(&rows);
+        });
+    let mut t = improvement_columns(columns, "P(first > second)", &["p", "lo", "hi"]).table(&rows);
     t.notes = format!("\n{}\n", decisions_note(cfg, rows.len()));
     t
 }

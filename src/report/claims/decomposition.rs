@@ -11,7 +11,7 @@ use std::path::Path;
 use super::{sooner, CellRuns};
 use crate::agent::LossKind;
 use crate::replay::Algorithm;
-use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::columns::{decisions_note, improvement_columns};
 use crate::report::comparison::{decided, Decided, Improvement, Words};
 use crate::report::format::pretty;
 use crate::report::settings::{ReportConfig, Resamples};
@@ -232,13 +232,13 @@ pub(super) fn decomposition(
         })
         .column("second", &["second"], |r: &Row| {
             (r.of.second.clone(), vec![r.of.second.clone()])
-        })
-        .column(
-            format!("P(first > second) [{pct} CI]"),
-            &["p_better", "p_better_ci_low", "p_better_ci_high"],
-            |r: &Row| (r.better.cell.clone(), r.better.raw().to_vec()),
-        );
-    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
+        });
+    let t = improvement_columns(
+        columns,
+        format!("P(first > second) [{pct} CI]"),
+        &["p_better", "p_better_ci_low", "p_better_ci_high"],
+    )
+    .table(&rows);
     let intro = format!(
         "# LAP taken apart: sampling x loss\n\nTD3 under uniform and LAP sampling, each with the MSE and the Huber loss, read \
          as a 2 x 2: each factor's effect under each level of the other, and averaged over it (P averaged over the two \

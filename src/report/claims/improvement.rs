@@ -5,7 +5,7 @@ use std::path::Path;
 
 use super::{cell_columns, readings_note_of, same_cell, CellRuns};
 use crate::replay::Algorithm;
-use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::columns::{decisions_note, improvement_columns};
 use crate::report::comparison::{decided, Decided, Improvement, Words};
 use crate::report::settings::{ReportConfig, Resamples};
 
@@ -70,21 +70,20 @@ pub(super) fn improvement(
             (a.algorithm_label(), vec![a.algorithm().name().to_string()])
         });
     }
-    let columns = columns
-        .column(
-            format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
-            &["other"],
-            |r: &Row| {
-                let o = &r.of.other.key;
-                (o.algorithm_label(), vec![o.algorithm().name().to_string()])
-            },
-        )
-        .column(
-            format!("P({first} > the other) [{pct} CI]"),
-            &["p_better", "p_better_ci_low", "p_better_ci_high"],
-            |r: &Row| (r.better.cell.clone(), r.better.raw().to_vec()),
-        );
-    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
+    let columns = columns.column(
+        format!("{} against", if only_aerdpg { "AERDPG" } else { "first" }),
+        &["other"],
+        |r: &Row| {
+            let o = &r.of.other.key;
+            (o.algorithm_label(), vec![o.algorithm().name().to_string()])
+        },
+    );
+    let t = improvement_columns(
+        columns,
+        format!("P({first} > the other) [{pct} CI]"),
+        &["p_better", "p_better_ci_low", "p_better_ci_high"],
+    )
+    .table(&rows);
     let (x, run_of) = if only_aerdpg {
         ("P(AERDPG > X)", "a run of AERDPG")
     } else {

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use super::{cell_columns, readings_note_of, CellRuns};
-use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::columns::{decisions_note, improvement_columns};
 use crate::report::comparison::{decided, Decided, Improvement, Words};
 use crate::report::settings::{ReportConfig, Resamples};
 
@@ -68,13 +68,13 @@ pub(super) fn learners(
                     vec![td3.to_string(), paper.to_string()],
                 )
             },
-        )
-        .column(
-            format!("P(TD3 > the paper's learner) [{pct} CI]"),
-            &["p_better", "p_better_ci_low", "p_better_ci_high"],
-            |r: &Row| (r.better.cell.clone(), r.better.raw().to_vec()),
         );
-    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
+    let t = improvement_columns(
+        columns,
+        format!("P(TD3 > the paper's learner) [{pct} CI]"),
+        &["p_better", "p_better_ci_low", "p_better_ci_high"],
+    )
+    .table(&rows);
     let intro = format!(
         "# TD3 against the paper's learner\n\nP(TD3 > the paper's learner): the probability that a run of TD3 with a \
          sampler has a higher late-stage score (median R_f over the late stage) than a run of the paper's learner (its \

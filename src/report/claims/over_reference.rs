@@ -5,7 +5,7 @@ use std::path::Path;
 
 use super::{cell_columns, readings_note_of, CellRuns};
 use crate::report::cells::CellKey;
-use crate::report::columns::{decision_columns, decisions_note};
+use crate::report::columns::{decisions_note, improvement_columns};
 use crate::report::comparison::{decided, Decided, Improvement, Words};
 use crate::report::settings::{ReportConfig, Resamples};
 
@@ -55,14 +55,13 @@ pub(super) fn over_reference(
         rows.push((c, Improvement::of(&c.scores(), &base.scores(), cfg)));
     }
     let rows = decided(rows, SETTING_WORDS, cfg);
-    let columns = cell_columns(cells, true)
-        .leading(|r: &Row| (&r.of.key, r.of.p))
-        .column(
-            format!("P(setting > {}) [{pct} CI]", cfg.reference),
-            &["poi_over_reference", "ci_low", "ci_high"],
-            |r: &Row| (r.better.cell.clone(), r.better.raw().to_vec()),
-        );
-    let t = decision_columns(columns, |r: &Row| &r.decision).table(&rows);
+    let columns = cell_columns(cells, true).leading(|r: &Row| (&r.of.key, r.of.p));
+    let t = improvement_columns(
+        columns,
+        format!("P(setting > {}) [{pct} CI]", cfg.reference),
+        &["poi_over_reference", "ci_low", "ci_high"],
+    )
+    .table(&rows);
     // A reference that names nothing was refused before (`with_reference_checked`); here only
     // the other settings may have no finished run yet.
     if t.pretty.is_empty() {
@@ -151,13 +150,13 @@ pub(super) fn over_reference_across_p(
                     vec![p_text(";"), n.to_string(), m.to_string()],
                 )
             },
-        )
-        .column(
-            format!("average P(setting > {}) [{pct} CI]", cfg.reference),
-            &["average_poi_over_reference", "ci_low", "ci_high"],
-            |r: &AcrossRow| (r.better.cell.clone(), r.better.raw().to_vec()),
         );
-    let t = decision_columns(columns, |r: &AcrossRow| &r.decision).table(&rows);
+    let t = improvement_columns(
+        columns,
+        format!("average P(setting > {}) [{pct} CI]", cfg.reference),
+        &["average_poi_over_reference", "ci_low", "ci_high"],
+    )
+    .table(&rows);
     let intro = format!(
         "\n# Probability of improvement over {}, across p\n\nThe probability of improvement of the table above \
          (late-stage score, same algorithm and p, ties one half) averaged over the values of p at which both the setting \
