@@ -3,7 +3,7 @@
 use rand::{RngExt, SeedableRng};
 
 use super::{available, try_gemm, Panels, KC};
-use crate::nn::gemm_testing::{layout, sgemm, values};
+use crate::nn::gemm_testing::{sgemm, values, RandomProduct};
 use crate::nn::{Activation, Dense, PackKind, Strided, WeightPacks};
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -42,45 +42,20 @@ fn panel_products_equal_matrixmultiply_bit_for_bit() {
             1 => rng.random_range(1..4),
             _ => rng.random_range(1..KC + 1),
         };
-        let tiny = case % 5 == 0;
-        let (rsa, csa, la) = layout(&mut rng, m, k);
-        let (rsb, csb, lb) = layout(&mut rng, k, n);
-        let (rsc, csc, lc) = layout(&mut rng, m, n);
-        let (a, b) = (values(&mut rng, la, tiny), values(&mut rng, lb, tiny));
-        let beta = if rng.random_bool(0.5) { 1.0 } else { 0.0 };
-        let c0 = values(&mut rng, lc, tiny);
+        let product = RandomProduct::new(&mut rng, (m, k, n), case % 5 == 0);
         let _flush = (case % 2 == 0).then(crate::fpmode::FlushDenormals::enable);
-        let (mut want, mut got) = (c0.clone(), c0.clone());
-        sgemm(
-            (m, k, n),
-            &a,
-            (rsa, csa),
-            &b,
-            (rsb, csb),
-            beta,
-            &mut want,
-            (rsc, csc),
-        );
+        let want = product.by_matrixmultiply();
         // SAFETY: the operands were allocated with these layouts.
-        let took = unsafe {
-            try_gemm(
-                1.0,
-                Strided::new(a.as_ptr(), (m, k), (rsa, csa)),
-                Strided::new(b.as_ptr(), (k, n), (rsb, csb)),
-                beta,
-                Strided::new(got.as_mut_ptr(), (m, n), (rsc, csc)),
-                None,
-            )
-        };
-        let case =
-            format!("{m}x{k}x{n}, A ({rsa},{csa}), B ({rsb},{csb}), C ({rsc},{csc}), beta {beta}");
+        let (took, got) =
+            product.by(|alpha, a, b, beta, c| unsafe { try_gemm(alpha, a, b, beta, c, None) });
+        let case = product.to_string();
         assert!(took, "declined: {case}");
         assert_eq!(first_difference(&want, &got), None, "{case}");
         // How often a -0 in C came out +0 (in the edge tiles, `+ (+0)` decides such signs).
-        edge_zeros += usize::from(beta == 1.0)
+        edge_zeros += usize::from(product.beta == 1.0)
             * want
                 .iter()
-                .zip(&c0)
+                .zip(&product.c0.0)
                 .filter(|(w, c)| **w == 0.0 && c.is_sign_negative() && w.is_sign_positive())
                 .count();
     }

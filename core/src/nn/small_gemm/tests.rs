@@ -1,7 +1,7 @@
 //! The small products against matrixmultiply and the scalar chains, and the kernels against each other.
 
 use super::try_small;
-use crate::nn::gemm_testing::{layout, sgemm, values};
+use crate::nn::gemm_testing::{values, RandomProduct};
 use crate::nn::Strided;
 use rand::{RngExt, SeedableRng};
 
@@ -29,55 +29,33 @@ fn small_products_equal_matrixmultiply_bit_for_bit() {
         } else {
             rng.random_range(1..90)
         };
-        let (rsa, csa, la) = layout(&mut rng, m, k);
-        let (rsb, csb, lb) = layout(&mut rng, k, n);
-        let (rsc, csc, lc) = layout(&mut rng, m, n);
-        let (a, b) = (values(&mut rng, la, false), values(&mut rng, lb, false));
-        let beta = if rng.random_bool(0.5) { 1.0 } else { 0.0 };
-        let c0 = values(&mut rng, lc, false);
-        let (mut want, mut got) = (c0.clone(), c0.clone());
-        sgemm(
-            (m, k, n),
-            &a,
-            (rsa, csa),
-            &b,
-            (rsb, csb),
-            beta,
-            &mut want,
-            (rsc, csc),
-        );
+        let product = RandomProduct::new(&mut rng, (m, k, n), false);
+        let want = product.by_matrixmultiply();
         // SAFETY: the operands were allocated with these layouts.
-        let took = unsafe {
-            try_small(
-                1.0,
-                Strided::new(a.as_ptr(), (m, k), (rsa, csa)),
-                Strided::new(b.as_ptr(), (k, n), (rsb, csb)),
-                beta,
-                Strided::new(got.as_mut_ptr(), (m, n), (rsc, csc)),
-            )
-        };
+        let (took, got) =
+            product.by(|alpha, a, b, beta, c| unsafe { try_small(alpha, a, b, beta, c) });
+        let case = product.to_string();
         if took {
             taken += 1;
+            let ((a, (rsa, csa)), (b, (rsb, csb))) = (&product.a, &product.b);
+            let (c0, (rsc, csc)) = &product.c0;
             let at = |i: usize, j: usize, rs: usize, cs: usize| i * rs + j * cs;
             let chains = |i: usize, j: usize| {
                 (0..k).fold(0f32, |s, kk| {
-                    a[at(i, kk, rsa, csa)].mul_add(b[at(kk, j, rsb, csb)], s)
+                    a[at(i, kk, *rsa, *csa)].mul_add(b[at(kk, j, *rsb, *csb)], s)
                 })
             };
             let mut reference = c0.clone();
             for i in 0..m {
                 for j in 0..n {
-                    let y = &mut reference[at(i, j, rsc, csc)];
-                    *y = if beta == 1.0 {
+                    let y = &mut reference[at(i, j, *rsc, *csc)];
+                    *y = if product.beta == 1.0 {
                         *y + chains(i, j)
                     } else {
                         chains(i, j)
                     };
                 }
             }
-            let case = format!(
-                "{m}x{k}x{n}, A ({rsa},{csa}), B ({rsb},{csb}), C ({rsc},{csc}), beta {beta}"
-            );
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&reference), bits(&got), "the chains, {case}");
             // matrixmultiply's AVX2 kernel computes edge tiles into a zeroed buffer,
@@ -96,6 +74,7 @@ fn small_products_equal_matrixmultiply_bit_for_bit() {
             );
         } else {
             declined += 1;
+            let c0 = &product.c0.0;
             assert!(c0.iter().zip(&got).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
     }
