@@ -15,11 +15,7 @@ pub trait Real: RealField + Copy + Default + Send + Sync + 'static {
     fn f32_slice(x: &[Self]) -> Option<&[f32]>;
     /// The ReLU's backward step: `dy` zeroed (+0) where `y <= 0`, kept elsewhere (NaN too).
     fn relu_backprop(y: &[Self], dy: &mut [Self]) {
-        for (d, &v) in dy.iter_mut().zip(y) {
-            if v <= Self::zero() {
-                *d = Self::zero();
-            }
-        }
+        relu_backprop_scalar(y, dy)
     }
     /// `C = alpha A B + beta C` with matrixmultiply's kernels (any strides); for f32, large
     /// products in bf16 when the precision of `products` asks for it (their weight operand
@@ -61,11 +57,7 @@ impl Real for f32 {
             // SAFETY: the CPU has AVX.
             return unsafe { relu_backprop_avx(y, dy) };
         }
-        for (d, &v) in dy.iter_mut().zip(y) {
-            if v <= 0.0 {
-                *d = 0.0;
-            }
-        }
+        relu_backprop_scalar(y, dy)
     }
     unsafe fn gemm_raw(
         products: &mut Products,
@@ -141,9 +133,54 @@ unsafe fn relu_backprop_avx(y: &[f32], dy: &mut [f32]) {
             _mm256_storeu_ps(dy.as_mut_ptr().add(i), _mm256_andnot_ps(dead, d));
         }
     }
-    for (d, &v) in dy[whole..n].iter_mut().zip(&y[whole..n]) {
-        if v <= 0.0 {
-            *d = 0.0;
+    relu_backprop_scalar(&y[whole..n], &mut dy[whole..n])
+}
+
+/// [`Real::relu_backprop`] element by element.
+fn relu_backprop_scalar<T: Real>(y: &[T], dy: &mut [T]) {
+    for (d, &v) in dy.iter_mut().zip(y) {
+        if v <= T::zero() {
+            *d = T::zero();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{relu_backprop_scalar, Real};
+
+    /// f32's ReLU step (8 lanes at a time where the CPU has AVX) zeroes exactly what the scalar
+    /// step does, bit for bit: at y = +0, -0 and below, not at NaN or above, with +0 written,
+    /// for every length of tail.
+    #[test]
+    fn the_vector_relu_step_equals_the_scalar_one() {
+        let ys = [
+            1.0f32,
+            0.0,
+            -0.0,
+            -1e-40,
+            1e-40,
+            f32::NAN,
+            -f32::NAN,
+            -3.0,
+            f32::INFINITY,
+        ];
+        for n in 0..40 {
+            let y: Vec<f32> = (0..n).map(|i| ys[(i * 7 + n) % ys.len()]).collect();
+            let dy0: Vec<f32> = (0..n)
+                .map(|i| if i % 3 == 0 { -0.5 } else { 2.0 })
+                .collect();
+            let (mut want, mut got) = (dy0.clone(), dy0.clone());
+            relu_backprop_scalar(&y, &mut want);
+            f32::relu_backprop(&y, &mut got);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&want), bits(&got), "length {n}, y {y:?}");
+            let kept = y.iter().filter(|v| v.is_nan() || **v > 0.0).count();
+            let unchanged = want
+                .iter()
+                .zip(&dy0)
+                .filter(|(w, d)| w.to_bits() == d.to_bits());
+            assert_eq!(unchanged.count(), kept, "length {n}");
         }
     }
 }
