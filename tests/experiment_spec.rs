@@ -55,6 +55,31 @@ fn every_committed_spec_loads_and_expands() {
     assert!(seen >= 10, "only {seen} specs under {}", dir.display());
 }
 
+/// Stage 2 of the fidelity study reuses stage 1's chosen cell by id: its 10 TD3 x |eta| runs at
+/// AER and p = 0 are among stage 2's 90 (the paper's grid of samplers x p), and so are found
+/// done, and those are its only runs stage 1 has.
+#[test]
+fn fidelity_stage_2_holds_stage_1s_chosen_runs_by_id() {
+    let ids = |name: &str, variant: Option<&str>| -> Vec<String> {
+        let runs = expand(&Spec::load(&repo_spec(name)).unwrap()).unwrap();
+        let mut ids: Vec<String> = runs
+            .into_iter()
+            .filter(|r| variant.is_none() || r.variant.as_deref() == variant)
+            .map(|r| r.id)
+            .collect();
+        ids.sort();
+        ids
+    };
+    let (stage1_all, chosen) = (
+        ids("fidelity-p0.toml", None),
+        ids("fidelity-p0.toml", Some("td3-norm")),
+    );
+    let stage2 = ids("fidelity-table2.toml", None);
+    assert_eq!((stage1_all.len(), chosen.len(), stage2.len()), (50, 10, 90));
+    let shared: Vec<&String> = stage2.iter().filter(|id| stage1_all.contains(id)).collect();
+    assert_eq!(shared, chosen.iter().collect::<Vec<_>>());
+}
+
 #[test]
 fn table2_and_smoke_expand_to_the_paper_grid() {
     let spec = Spec::load(&repo_spec("table2.toml")).unwrap();
