@@ -101,8 +101,8 @@ reports: build
 	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25
 
 # Beyond the paper (issue 46): the PD and every committed actor scored over perturbations of
-# the environment, on common random numbers (evaluation only; resumes; about 15 minutes of one
-# core for ~215 controllers x 46 points x 10 episodes).
+# the environment, on common random numbers (evaluation only; resumes per controller; about
+# 2 minutes of both cores of a Zen 3 for 221 controllers x 51 points x 10 episodes).
 robustness: build
 	$(BIN) robustness experiments/robustness.toml --results $(RESULTS) --jobs $(JOBS)
 
