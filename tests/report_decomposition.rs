@@ -2,7 +2,8 @@
 //! Huber losses, PAL under uniform, and the paper's learner with LAP and uniform replay, in one
 //! tiny sweep; `decomposition.csv`'s probabilities are the Mann-Whitney statistics computed
 //! here from the late-stage scores in `runs.csv`, an averaged row the mean of its two strata,
-//! and the interaction the difference of the loss's two effects.
+//! and the interaction the difference of the loss's two effects; `decomposition_units.csv`'s
+//! effects the differences of the cells' means computed here.
 
 mod common;
 
@@ -166,4 +167,56 @@ fn the_sampling_by_loss_square_is_read_from_the_runs_scores() {
         md.contains("| LAP DDPG + Huber |") || md.contains("+ Huber |"),
         "{md}"
     );
+
+    // The measured scale: each effect the contrast of the cells' means computed here, the
+    // episodes with a run that never reaches -40 counted at the longest run's length.
+    let reached = column(&runs, "episodes_to_threshold", number);
+    let length = column(&runs, "episodes", number)
+        .into_iter()
+        .fold(0.0, f64::max);
+    let mut episodes: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for (variant, e) in column(&runs, "variant", text).into_iter().zip(reached) {
+        let e = if e.is_nan() { length } else { e };
+        episodes.entry(variant).or_default().push(e);
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let units = read_csv(&exp.join("decomposition_units.csv"));
+    let estimates: Vec<(String, String, f64)> = column(&units, "measure", text)
+        .into_iter()
+        .zip(column(&units, "quantity", text))
+        .zip(column(&units, "estimate", number))
+        .map(|((m, q), e)| (m, q, e))
+        .collect();
+    for (measure, of) in [("score", &scores), ("episodes", &episodes)] {
+        let m = |v: &str| mean(&of[v]);
+        let want = [
+            (
+                "loss: Huber - MSE, uniform sampling",
+                m("uni-huber") - m("uni-mse"),
+            ),
+            (
+                "loss: Huber - MSE, LAP sampling",
+                m("lap-huber") - m("lap-mse"),
+            ),
+            ("sampling: LAP - uniform, MSE", m("lap-mse") - m("uni-mse")),
+            (
+                "interaction: the loss's effect under LAP - under uniform",
+                (m("lap-huber") - m("lap-mse")) - (m("uni-huber") - m("uni-mse")),
+            ),
+            (
+                "PAL under uniform - LAP + Huber",
+                m("uni-pal") - m("lap-huber"),
+            ),
+        ];
+        for (quantity, value) in want {
+            let got: Vec<f64> = estimates
+                .iter()
+                .filter(|(me, q, _)| me == measure && q == quantity)
+                .map(|r| r.2)
+                .collect();
+            close(&got, &[value]);
+        }
+    }
+    // Per measure: four cell means, seven effects, PAL's mean and its difference.
+    assert_eq!(estimates.len(), 2 * 13, "{units}");
 }

@@ -8,6 +8,7 @@
 
 use std::path::Path;
 
+use super::effects::{self, square_contrasts, Scale};
 use super::{sooner, CellRuns};
 use crate::agent::LossKind;
 use crate::replay::Algorithm;
@@ -143,11 +144,18 @@ pub(super) fn decomposition(
     ps.dedup();
     let mut compared: Vec<(Compared, Improvement)> = Vec::new();
     let mut interactions = String::new();
+    let mut units = Vec::new();
     for &p in &ps {
         let Some(sq) = square(cells, p) else { continue };
         let [uni_mse, uni_huber, lap_mse, lap_huber] = sq;
         let pal = cell(cells, p, true, Algorithm::Ddpg, Some(LossKind::Pal));
         let paper_lap = cell(cells, p, false, Algorithm::Lap, None);
+        let with_pal: Vec<&CellRuns> = sq.iter().copied().chain(pal).collect();
+        let names: Vec<String> = with_pal.iter().map(|c| name(c)).collect();
+        let contrasts = square_contrasts(&names, pal.is_some());
+        for scale in [Scale::Score, Scale::Episodes] {
+            units.extend(effects::effects(p, scale, &with_pal, &contrasts, cfg));
+        }
         for measure in [Measure::Score, Measure::Sooner] {
             let v = |c: &CellRuns| measure.values(c);
             let pair = |what, first: &CellRuns, second: &CellRuns| {
@@ -248,12 +256,15 @@ pub(super) fn decomposition(
          the late stage; a failed run scores worst) and reaching {} sooner (the first episode whose trailing mean reaches it; \
          a run that never does ties with any other that never does). {pct} percentile intervals from {} bootstrap resamples. \
          {}\n\nThe interaction, the loss's effect under LAP minus under uniform (P(LAP + Huber > LAP + MSE) - P(uniform + \
-         Huber > uniform + MSE), an interval over resamples of the four cells; 0 inside: no interaction shown):\n\n\
+         Huber > uniform + MSE), an interval over resamples of the four cells; 0 inside: no interaction shown on this scale, which \
+         saturates when one loss wins every pair under both samplings: `decomposition_units.md` gives each effect's \
+         size):\n\n\
          {interactions}\n",
         cfg.threshold,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
     );
     let md = t.write_all(out, "decomposition", &intro, "LAP taken apart")?;
-    Ok(format!("\n{md}"))
+    let units_md = effects::write(out, &units, cfg)?;
+    Ok(format!("\n{md}\n{units_md}"))
 }

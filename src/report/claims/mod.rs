@@ -5,6 +5,7 @@
 //! and on PER-DDPG; the Kaplan-Meier and performance-profile figures.
 
 mod decomposition;
+mod effects;
 mod figures;
 mod improvement;
 mod learners;
