@@ -187,7 +187,7 @@ fn the_sampling_by_loss_square_is_read_from_the_runs_scores() {
         .zip(column(&units, "estimate", number))
         .map(|((m, q), e)| (m, q, e))
         .collect();
-    for (measure, of) in [("score", &scores), ("episodes", &episodes)] {
+    for (measure, of) in [("score", &scores), ("sooner", &episodes)] {
         let m = |v: &str| mean(&of[v]);
         let want = [
             (

@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use super::effects::{self, square_contrasts, Scale};
+use super::effects::{self, square_contrasts};
 use super::{sooner, CellRuns};
 use crate::agent::LossKind;
 use crate::replay::Algorithm;
@@ -20,8 +20,8 @@ use crate::report::stats::{bootstrap, percentile_interval, probability_of_improv
 
 /// What a run is scored by in a comparison.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Measure {
-    /// Its late-stage score (a failed run scores worst).
+pub(super) enum Measure {
+    /// Its late-stage score, median R_f over the late stage (a failed run scores worst).
     Score,
     /// How soon it reached the threshold ([`sooner`]).
     Sooner,
@@ -35,7 +35,7 @@ impl Measure {
         }
     }
 
-    fn code(self) -> &'static str {
+    pub(super) fn code(self) -> &'static str {
         match self {
             Measure::Score => "score",
             Measure::Sooner => "sooner",
@@ -47,6 +47,38 @@ impl Measure {
             Measure::Score => c.scores(),
             Measure::Sooner => c.runs.iter().map(|(_, m)| sooner(m)).collect(),
         }
+    }
+
+    /// Its name on the measured scale.
+    pub(super) fn measured_name(self) -> &'static str {
+        match self {
+            Measure::Score => "late-stage score",
+            Measure::Sooner => "episodes to the threshold (restricted mean)",
+        }
+    }
+
+    /// Every run's value in `cells` on the measured scale, in the cells' order: the late-stage
+    /// score (a failed run leaves its cell's mean undefined), or the episodes to the threshold
+    /// with a run that never reaches it counted at the longest run's length, whose mean is then
+    /// the restricted mean (the area under the Kaplan-Meier curve up to that length) since every
+    /// run that does not reach is censored there.
+    pub(super) fn measured(self, cells: &[&CellRuns]) -> Vec<Vec<f64>> {
+        let length = cells
+            .iter()
+            .flat_map(|c| c.runs.iter().map(|(_, m)| m.episodes))
+            .max()
+            .unwrap_or(0) as f64;
+        cells
+            .iter()
+            .map(|c| match self {
+                Measure::Score => c.scores(),
+                Measure::Sooner => c
+                    .runs
+                    .iter()
+                    .map(|(_, m)| m.episodes_to_threshold.map_or(length, |e| e as f64))
+                    .collect(),
+            })
+            .collect()
     }
 }
 
@@ -153,8 +185,8 @@ pub(super) fn decomposition(
         let with_pal: Vec<&CellRuns> = sq.iter().copied().chain(pal).collect();
         let names: Vec<String> = with_pal.iter().map(|c| name(c)).collect();
         let contrasts = square_contrasts(&names, pal.is_some());
-        for scale in [Scale::Score, Scale::Episodes] {
-            units.extend(effects::effects(p, scale, &with_pal, &contrasts, cfg));
+        for measure in [Measure::Score, Measure::Sooner] {
+            units.extend(effects::effects(p, measure, &with_pal, &contrasts, cfg));
         }
         for measure in [Measure::Score, Measure::Sooner] {
             let v = |c: &CellRuns| measure.values(c);

@@ -8,59 +8,12 @@
 
 use std::path::Path;
 
+use super::decomposition::Measure;
 use super::CellRuns;
 use crate::report::format::{pretty, raw};
 use crate::report::settings::{ReportConfig, Resamples};
 use crate::report::stats::{bootstrap, mean, percentile_interval};
 use crate::report::table::Columns;
-
-/// What a run contributes to a cell's mean.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Scale {
-    /// The late-stage score, median R_f over the late stage (a failed run leaves the mean
-    /// undefined: no mean, no effect).
-    Score,
-    /// Episodes to the threshold, a run that never reaches it counted at the longest run's
-    /// length: the restricted mean (the area under the Kaplan-Meier curve up to that length)
-    /// when, as here, every run that does not reach is censored there.
-    Episodes,
-}
-
-impl Scale {
-    fn name(self) -> &'static str {
-        match self {
-            Scale::Score => "late-stage score",
-            Scale::Episodes => "episodes to the threshold (restricted mean)",
-        }
-    }
-
-    fn code(self) -> &'static str {
-        match self {
-            Scale::Score => "score",
-            Scale::Episodes => "episodes",
-        }
-    }
-
-    /// Every run's value in the cells, in the cells' order.
-    fn values(self, cells: &[&CellRuns]) -> Vec<Vec<f64>> {
-        let length = cells
-            .iter()
-            .flat_map(|c| c.runs.iter().map(|(_, m)| m.episodes))
-            .max()
-            .unwrap_or(0) as f64;
-        cells
-            .iter()
-            .map(|c| match self {
-                Scale::Score => c.scores(),
-                Scale::Episodes => c
-                    .runs
-                    .iter()
-                    .map(|(_, m)| m.episodes_to_threshold.map_or(length, |e| e as f64))
-                    .collect(),
-            })
-            .collect()
-    }
-}
 
 /// A linear contrast of cell means: its name and one weight per cell.
 pub(super) struct Contrast {
@@ -129,7 +82,7 @@ pub(super) fn square_contrasts(names: &[String], with_pal: bool) -> Vec<Contrast
 /// One row: a contrast's estimate and interval on a scale at p.
 pub(super) struct Effect {
     p: f64,
-    scale: Scale,
+    measure: Measure,
     what: String,
     estimate: f64,
     interval: (f64, f64),
@@ -139,12 +92,12 @@ pub(super) struct Effect {
 /// resampled on its own, the same resamples for every contrast).
 pub(super) fn effects(
     p: f64,
-    scale: Scale,
+    measure: Measure,
     cells: &[&CellRuns],
     contrasts: &[Contrast],
     cfg: &ReportConfig,
 ) -> Vec<Effect> {
-    let values = scale.values(cells);
+    let values = measure.measured(cells);
     let samples: Vec<&[f64]> = values.iter().map(|v| &v[..]).collect();
     let reps = cfg.resamples(Resamples::Table);
     let replicates = bootstrap(&samples, reps, cfg.bootstrap_seed, |s| {
@@ -157,7 +110,7 @@ pub(super) fn effects(
             let of_contrast: Vec<f64> = replicates.iter().map(|r| r[i]).collect();
             Effect {
                 p,
-                scale,
+                measure,
                 what: c.what.clone(),
                 estimate: c.of(&values),
                 interval: percentile_interval(&of_contrast, cfg.confidence),
@@ -188,7 +141,10 @@ pub(super) fn write(out: &Path, rows: &[Effect], cfg: &ReportConfig) -> anyhow::
             (e.p.to_string(), vec![e.p.to_string()])
         })
         .column("measure", &["measure"], |e: &Effect| {
-            (e.scale.name().into(), vec![e.scale.code().into()])
+            (
+                e.measure.measured_name().into(),
+                vec![e.measure.code().into()],
+            )
         })
         .column("quantity", &["quantity"], |e: &Effect| {
             (e.what.clone(), vec![e.what.clone()])
@@ -197,7 +153,7 @@ pub(super) fn write(out: &Path, rows: &[Effect], cfg: &ReportConfig) -> anyhow::
             format!("estimate [{pct} CI]"),
             &["estimate", "ci_low", "ci_high"],
             |e: &Effect| {
-                let digits = if e.scale == Scale::Score { 2 } else { 0 };
+                let digits = if e.measure == Measure::Score { 2 } else { 0 };
                 let (lo, hi) = e.interval;
                 (
                     format!(
