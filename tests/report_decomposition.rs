@@ -219,4 +219,18 @@ fn the_sampling_by_loss_square_is_read_from_the_runs_scores() {
     }
     // Per measure: four cell means, seven effects, PAL's mean and its difference.
     assert_eq!(estimates.len(), 2 * 13, "{units}");
+
+    // The learning curves, a panel per question, each cell under its name with its seeds.
+    let svg = std::fs::read_to_string(exp.join("figures/decomposition.svg")).unwrap();
+    for label in [
+        "TD3 + uniform + PAL (n=3)",
+        "TD3 + LAP + MSE (n=3)",
+        "sampling x loss",
+        "the paper&apos;s learner",
+    ] {
+        assert!(
+            svg.contains(label) || svg.contains(&label.replace("&apos;", "'")),
+            "{label}"
+        );
+    }
 }

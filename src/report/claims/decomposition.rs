@@ -9,6 +9,7 @@
 use std::path::Path;
 
 use super::effects::{self, square_contrasts};
+use super::figures::curves_of;
 use super::{sooner, CellRuns};
 use crate::agent::LossKind;
 use crate::replay::Algorithm;
@@ -177,6 +178,7 @@ pub(super) fn decomposition(
     let mut compared: Vec<(Compared, Improvement)> = Vec::new();
     let mut interactions = String::new();
     let mut units = Vec::new();
+    let mut panels = Vec::new();
     for &p in &ps {
         let Some(sq) = square(cells, p) else { continue };
         let [uni_mse, uni_huber, lap_mse, lap_huber] = sq;
@@ -187,6 +189,22 @@ pub(super) fn decomposition(
         let contrasts = square_contrasts(&names, pal.is_some());
         for measure in [Measure::Score, Measure::Sooner] {
             units.extend(effects::effects(p, measure, &with_pal, &contrasts, cfg));
+        }
+        panels.push((
+            format!("TD3, p = {p}: sampling x loss"),
+            with_pal.iter().map(|c| (name(c), *c)).collect(),
+        ));
+        if let Some(paper_lap) = paper_lap {
+            let others = [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg]
+                .into_iter()
+                .filter_map(|s| cell(cells, p, false, s, Some(LossKind::Mse)));
+            panels.push((
+                format!("the paper's learner, p = {p}"),
+                std::iter::once(paper_lap)
+                    .chain(others)
+                    .map(|c| (name(c), c))
+                    .collect(),
+            ));
         }
         for measure in [Measure::Score, Measure::Sooner] {
             let v = |c: &CellRuns| measure.values(c);
@@ -298,5 +316,6 @@ pub(super) fn decomposition(
     );
     let md = t.write_all(out, "decomposition", &intro, "LAP taken apart")?;
     let units_md = effects::write(out, &units, cfg)?;
+    curves_of(out, "decomposition", &panels, cfg)?;
     Ok(format!("\n{md}\n{units_md}"))
 }

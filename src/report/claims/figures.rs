@@ -1,10 +1,14 @@
 //! The figures of the claims: Kaplan-Meier curves of episodes to the threshold and
-//! performance profiles of the late-stage score, one panel per p.
+//! performance profiles of the late-stage score, one panel per p; learning curves of chosen
+//! cells, one panel per question (the LAP decomposition's).
 
 use std::path::Path;
 
 use super::CellRuns;
-use crate::report::figures::{color, colour_by_algorithm, palette, save, Axes, Band, Panel};
+use crate::report::figures::{
+    band, color, colour_by_algorithm, palette, save, smooth, Axes, Band, Panel,
+};
+use crate::report::runs::{curves, RunInfo};
 use crate::report::settings::{ReportConfig, Resamples};
 use crate::report::stats::{bootstrap, percentile_interval, performance_profile};
 use crate::report::survival::{kaplan_meier, reached_by};
@@ -103,6 +107,66 @@ pub(super) fn figures(out: &Path, cells: &[CellRuns], cfg: &ReportConfig) -> any
             y_label: "share of runs with score > tau",
             reference: None,
             y_limits: (0.0, 1.0),
+        },
+    )
+}
+
+/// `figures/{stem}.{png,svg}`: learning curves, a panel per `(title, cells)`, each cell a band
+/// under its given name (the trailing mean of the return, IQM of seeds with its interval, as
+/// `learning_curves`), the threshold drawn.
+pub(super) fn curves_of(
+    out: &Path,
+    stem: &str,
+    panels: &[(String, Vec<(String, &CellRuns)>)],
+    cfg: &ReportConfig,
+) -> anyhow::Result<()> {
+    let runs: Vec<&RunInfo> = panels
+        .iter()
+        .flat_map(|(_, cells)| {
+            cells
+                .iter()
+                .flat_map(|(_, c)| c.runs.iter().map(|(r, _)| *r))
+        })
+        .collect();
+    let all = curves(&runs, "return")?;
+    let drawn = panels
+        .iter()
+        .map(|(title, cells)| Panel {
+            title: title.clone(),
+            bands: cells
+                .iter()
+                .enumerate()
+                .map(|(i, (name, c))| {
+                    let seeds: Vec<Vec<f64>> = all
+                        .iter()
+                        .filter(|(id, _)| c.runs.iter().any(|(r, _)| r.id == *id))
+                        .map(|(_, v)| smooth(v, cfg.window))
+                        .collect();
+                    Band {
+                        label: format!("{name} (n={})", seeds.len()),
+                        color: palette(i),
+                        points: band(&seeds, cfg),
+                    }
+                })
+                .collect(),
+        })
+        .collect::<Vec<_>>();
+    let label = format!(
+        "return, trailing {}-episode mean (IQM of seeds)",
+        cfg.window
+    );
+    save(
+        &out.join("figures"),
+        stem,
+        &drawn,
+        &Axes {
+            x_label: "episode",
+            x_step: 1.0,
+            x_origin: 0.0,
+            x_ticks: &[],
+            y_label: &label,
+            reference: Some(cfg.threshold),
+            y_limits: (-150.0, 0.0),
         },
     )
 }
