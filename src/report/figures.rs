@@ -290,9 +290,11 @@ fn size(panels: &[Panel]) -> (u32, u32) {
     (520 * panels.len().max(1) as u32, 440)
 }
 
-/// A colour per line: the algorithm's where each algorithm has one setting, else a palette.
+/// A colour per line: the algorithm's where each algorithm has one setting, else a palette of
+/// 20 (matplotlib's tab10, then tab20's light shades), so that a panel of up to 20 lines
+/// never draws two in one colour.
 pub fn palette(i: usize) -> RGBColor {
-    const P: [RGBColor; 10] = [
+    const P: [RGBColor; 20] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
@@ -303,6 +305,16 @@ pub fn palette(i: usize) -> RGBColor {
         RGBColor(127, 127, 127),
         RGBColor(188, 189, 34),
         RGBColor(23, 190, 207),
+        RGBColor(174, 199, 232),
+        RGBColor(255, 152, 150),
+        RGBColor(152, 223, 138),
+        RGBColor(255, 187, 120),
+        RGBColor(197, 176, 213),
+        RGBColor(196, 156, 148),
+        RGBColor(247, 182, 210),
+        RGBColor(199, 199, 199),
+        RGBColor(219, 219, 141),
+        RGBColor(158, 218, 229),
     ];
     P[i % P.len()]
 }
@@ -384,8 +396,21 @@ pub fn learning_curves(
 
 #[cfg(test)]
 mod tests {
-    use super::{band, tick};
+    use super::{band, palette, tick};
     use crate::report::settings::ReportConfig;
+
+    #[test]
+    fn twenty_lines_get_twenty_colours() {
+        let colours: Vec<(u8, u8, u8)> = (0..20)
+            .map(|i| {
+                let c = palette(i);
+                (c.0, c.1, c.2)
+            })
+            .collect();
+        for (i, a) in colours.iter().enumerate() {
+            assert!(!colours[..i].contains(a), "line {i} repeats {a:?}");
+        }
+    }
 
     #[test]
     fn a_diverging_seed_does_not_carry_the_learning_curve_off_the_scale() {
