@@ -60,9 +60,9 @@ impl Measure {
 
     /// Every run's value in `cells` on the measured scale, in the cells' order: the late-stage
     /// score (a failed run leaves its cell's mean undefined), or the episodes to the threshold
-    /// with a run that never reaches it counted at the longest run's length, whose mean is then
-    /// the restricted mean (the area under the Kaplan-Meier curve up to that length) since every
-    /// run that does not reach is censored there.
+    /// with a run that never reaches it counted at the longest run's length. Where every run
+    /// has that length, the mean is the restricted mean (the area under the Kaplan-Meier curve
+    /// up to it); a failed run, which stopped early, counts as one that never reaches.
     pub(super) fn measured(self, cells: &[&CellRuns]) -> Vec<Vec<f64>> {
         let length = cells
             .iter()
