@@ -372,6 +372,22 @@ pub fn learning_curves(
             bands,
         });
     }
+    save_learning_curves(
+        &experiment_dir.join("figures"),
+        "learning_curves",
+        &panels,
+        cfg,
+    )
+}
+
+/// Writes `stem.png` and `stem.svg` of learning-curve panels into `dir`: the trailing mean of
+/// the return per episode, the threshold drawn.
+pub fn save_learning_curves(
+    dir: &Path,
+    stem: &str,
+    panels: &[Panel],
+    cfg: &ReportConfig,
+) -> anyhow::Result<()> {
     let label = format!(
         "return, trailing {}-episode mean (IQM of seeds)",
         cfg.window
@@ -386,12 +402,7 @@ pub fn learning_curves(
         // The converged region and the way there; a collapse shows as a line on the floor.
         y_limits: (-150.0, 0.0),
     };
-    save(
-        &experiment_dir.join("figures"),
-        "learning_curves",
-        &panels,
-        &axes,
-    )
+    save(dir, stem, panels, &axes)
 }
 
 #[cfg(test)]

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use super::CellRuns;
 use crate::report::figures::{
-    band, color, colour_by_algorithm, palette, save, smooth, Axes, Band, Panel,
+    band, color, colour_by_algorithm, palette, save, save_learning_curves, smooth, Axes, Band,
+    Panel,
 };
 use crate::report::runs::{curves, RunInfo};
 use crate::report::settings::{ReportConfig, Resamples};
@@ -151,22 +152,5 @@ pub(super) fn curves_of(
                 .collect(),
         })
         .collect::<Vec<_>>();
-    let label = format!(
-        "return, trailing {}-episode mean (IQM of seeds)",
-        cfg.window
-    );
-    save(
-        &out.join("figures"),
-        stem,
-        &drawn,
-        &Axes {
-            x_label: "episode",
-            x_step: 1.0,
-            x_origin: 0.0,
-            x_ticks: &[],
-            y_label: &label,
-            reference: Some(cfg.threshold),
-            y_limits: (-150.0, 0.0),
-        },
-    )
+    save_learning_curves(&out.join("figures"), stem, &drawn, cfg)
 }
