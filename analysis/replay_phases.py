@@ -30,14 +30,16 @@ def phase_bounds(episodes: int, learning_start: int) -> list[tuple[str, int, int
     return [(f"{a}..{b - 1}", a, b) for a, b in zip(cuts, cuts[1:]) if a < b]
 
 
-def lap_min_priority(results: pathlib.Path, run: str) -> float:
-    replay = json.loads((results / run / "config.json").read_text())["config"]["replay"]
+def run_config(results: pathlib.Path, run: str) -> dict:
+    return json.loads((results / run / "config.json").read_text())["config"]
+
+
+def lap_min_priority(config: dict) -> float:
     # Left out of the record at its default (core/src/config: keys added later).
-    return float(replay.get("lap_min_priority", 0.01))
+    return float(config["replay"].get("lap_min_priority", 0.01))
 
 
-def critic_loss(results: pathlib.Path, run: str) -> str:
-    config = json.loads((results / run / "config.json").read_text())["config"]
+def critic_loss(config: dict) -> str:
     # Left out at its default, the algorithm's own: Huber for LAP, else MSE.
     return config["agent"].get("critic_loss") or ("huber" if config["algorithm"] == "lap" else "mse")
 
@@ -51,8 +53,9 @@ def per_run(results: pathlib.Path) -> pl.DataFrame:
         learning = e.filter(pl.col("updates") > 0)
         if learning.is_empty():
             continue
-        m = lap_min_priority(results, run["run"])
-        loss = critic_loss(results, run["run"])
+        config = run_config(results, run["run"])
+        m = lap_min_priority(config)
+        loss = critic_loss(config)
         # m is at work where LAP samples by it or the loss (Huber, PAL) bends at it.
         uses_m = run["algorithm"] == "lap" or loss != "mse"
         for name, lo, hi in phase_bounds(run["episodes"], int(learning["episode"].min())):

@@ -184,6 +184,12 @@ pub(super) fn decomposition(
         let [uni_mse, uni_huber, lap_mse, lap_huber] = sq;
         let pal = cell(cells, p, true, Algorithm::Ddpg, Some(LossKind::Pal));
         let paper_lap = cell(cells, p, false, Algorithm::Lap, None);
+        // The paper's learner under each of the paper's samplers, with their own loss.
+        let paper_samplers: Vec<&CellRuns> =
+            [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg]
+                .into_iter()
+                .filter_map(|s| cell(cells, p, false, s, Some(LossKind::Mse)))
+                .collect();
         let with_pal: Vec<&CellRuns> = sq.iter().copied().chain(pal).collect();
         let names: Vec<String> = with_pal.iter().map(|c| name(c)).collect();
         let contrasts = square_contrasts(&names, pal.is_some());
@@ -195,13 +201,10 @@ pub(super) fn decomposition(
             with_pal.iter().map(|c| (name(c), *c)).collect(),
         ));
         if let Some(paper_lap) = paper_lap {
-            let others = [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg]
-                .into_iter()
-                .filter_map(|s| cell(cells, p, false, s, Some(LossKind::Mse)));
             panels.push((
                 format!("the paper's learner, p = {p}"),
                 std::iter::once(paper_lap)
-                    .chain(others)
+                    .chain(paper_samplers.iter().copied())
                     .map(|c| (name(c), c))
                     .collect(),
             ));
@@ -256,11 +259,9 @@ pub(super) fn decomposition(
                 ));
             }
             if let Some(paper_lap) = paper_lap {
-                for sampler in [Algorithm::Ddpg, Algorithm::PerDdpg, Algorithm::Aerdpg] {
-                    if let Some(other) = cell(cells, p, false, sampler, Some(LossKind::Mse)) {
-                        let what = "the paper's learner: LAP against its sampler";
-                        compared.push(pair(what, paper_lap, other));
-                    }
+                for other in &paper_samplers {
+                    let what = "the paper's learner: LAP against its sampler";
+                    compared.push(pair(what, paper_lap, other));
                 }
             }
             let (d, lo, hi) = interaction(&sq, measure, cfg);

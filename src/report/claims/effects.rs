@@ -24,6 +24,12 @@ pub(super) struct Contrast {
 }
 
 impl Contrast {
+    /// Whether it is one cell's mean (a single weight, 1), which an interval reads no verdict of.
+    fn is_cell_mean(&self) -> bool {
+        let nonzero: Vec<f64> = self.weights.iter().copied().filter(|w| *w != 0.0).collect();
+        nonzero == [1.0]
+    }
+
     fn of(&self, cells: &[Vec<f64>]) -> f64 {
         self.weights
             .iter()
@@ -84,6 +90,7 @@ pub(super) struct Effect {
     p: f64,
     measure: Measure,
     what: String,
+    cell_mean: bool,
     estimate: f64,
     interval: (f64, f64),
 }
@@ -112,6 +119,7 @@ pub(super) fn effects(
                 p,
                 measure,
                 what: c.what.clone(),
+                cell_mean: c.is_cell_mean(),
                 estimate: c.of(&values),
                 interval: percentile_interval(&of_contrast, cfg.confidence),
             }
@@ -122,7 +130,7 @@ pub(super) fn effects(
 /// What an effect's interval says (a cell mean has no verdict).
 fn reading(e: &Effect) -> &'static str {
     let (lo, hi) = e.interval;
-    if e.what.starts_with("mean of") || !(lo.is_finite() && hi.is_finite()) {
+    if e.cell_mean || !(lo.is_finite() && hi.is_finite()) {
         ""
     } else if lo > 0.0 {
         "above 0"
@@ -215,6 +223,14 @@ mod tests {
             [1.0, 3.0, 2.0, 8.0, 2.0, 6.0, 4.0, 1.0, 5.0, 3.0, 4.0, 5.5, -2.5]
         );
         assert_eq!(square_contrasts(&names, false).len(), 11);
+        let means: Vec<bool> = square_contrasts(&names, true)
+            .iter()
+            .map(Contrast::is_cell_mean)
+            .collect();
+        let want = [
+            true, true, true, true, false, false, false, false, false, false, false,
+        ];
+        assert_eq!(means, [&want[..], &[true, false]].concat());
     }
 
     /// A contrast ignores a cell of weight 0, so an undefined mean elsewhere does not leak in.
