@@ -46,7 +46,7 @@ bench: build
 # The paper's sweep (resumable: a second call only reports), then the tables and figures.
 table2: build
 	$(BIN) run experiments/table2.toml --results $(RESULTS) --jobs $(JOBS)
-	$(BIN) report $(RESULTS)/table2
+	$(BIN) report $(RESULTS)/table2 --set report.reproduction=true
 
 # The open paper-scale sweeps one after the other (Table 2's 30-seed p = 0.25 column, the
 # reward readings, then TD3 under four samplers, all f32; the completed ones skip their sealed
@@ -75,7 +75,7 @@ smoke: build
 	@echo "the pipeline works on this machine; at this size the numbers are no result (make table2 is the paper's sweep: hours)."
 
 table3 table4: build
-	$(BIN) report $(RESULTS)/table2
+	$(BIN) report $(RESULTS)/table2 --set report.reproduction=true
 
 # Every study's tables and figures again from its run records, each with the report settings
 # its README gives (its reference, its late stage), sealed runs only (a sweep may be writing
@@ -86,7 +86,7 @@ table3 table4: build
 # skipped.
 reports: build
 	@set -e; report() { d=$$1; shift; if ls $(RESULTS)/$$d/*/DONE $(RESULTS)/$$d/*/FAILED 2> /dev/null | grep -q .; then echo "report $$d $$*"; $(BIN) report $(RESULTS)/$$d --sealed "$$@" > /dev/null; else echo "$(RESULTS)/$$d: no records, skipped"; fi; }; \
-	report table2; \
+	report table2 --set report.reproduction=true; \
 	report table2 $(foreach s,0 1 2 3 4 5 6 7 8 9,--only seed=$(s)); \
 	report ablation-alpha --set report.reference=variant=linear-1000; \
 	report ablation-offset-b --set report.reference=replay.offset_b=1e-6; \
@@ -98,7 +98,8 @@ reports: build
 	report sound-learners --beside $(RESULTS)/table2; \
 	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
 	report fidelity --with $(RESULTS)/table2 --only env.p=0 --only algorithm=aerdpg --set report.distance=true; \
-	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25
+	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
+	report fidelity --only variant=td3-norm --beside $(RESULTS)/table2 --set report.td3_as_paper=true --set report.reproduction=true
 
 # Beyond the paper (issue 46): the PD and every committed actor scored over perturbations of
 # the environment, on common random numbers (evaluation only; resumes per controller; about

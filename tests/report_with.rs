@@ -8,8 +8,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use common::read_csv;
 use common::tiny::Tiny;
+use common::{numbers, read_csv, strings};
 use polars::prelude::*;
 
 /// Uniform and PER replay at p = 0, `seeds` seeds, with the paper's learner or TD3's.
@@ -47,20 +47,6 @@ fn report(args: &[&Path]) -> Output {
         .args(args)
         .output()
         .unwrap()
-}
-
-fn strings(df: &DataFrame, name: &str) -> Vec<String> {
-    let c = df.column(name).unwrap().cast(&DataType::String).unwrap();
-    let c = c.str().unwrap();
-    (0..c.len())
-        .map(|i| c.get(i).unwrap_or_default().to_string())
-        .collect()
-}
-
-fn numbers(df: &DataFrame, name: &str) -> Vec<f64> {
-    let c = df.column(name).unwrap().cast(&DataType::Float64).unwrap();
-    let c = c.f64().unwrap();
-    (0..c.len()).map(|i| c.get(i).unwrap()).collect()
 }
 
 #[test]

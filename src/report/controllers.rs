@@ -182,10 +182,15 @@ pub(super) fn pd_group(cfg: &Config, p: f64, groups: &[Group]) -> anyhow::Result
 }
 
 /// The algorithms that the paper ran of the groups of its own learner, once each, for its
-/// rows (none for TD3's: the paper's figures are its learner's).
-pub(super) fn paper_algorithms(groups: &[Group]) -> Vec<Algorithm> {
+/// rows (none for TD3's: the paper's figures are its learner's), or of TD3's groups alone
+/// where `td3_as_paper` ([`crate::report::settings::ReportConfig::td3_as_paper`]).
+pub(super) fn paper_algorithms(groups: &[Group], td3_as_paper: bool) -> Vec<Algorithm> {
     Algorithm::PAPER
         .into_iter()
-        .filter(|a| groups.iter().any(|g| g.algorithm == Some(*a) && !g.td3))
+        .filter(|a| {
+            groups
+                .iter()
+                .any(|g| g.algorithm == Some(*a) && g.td3 == td3_as_paper)
+        })
         .collect()
 }

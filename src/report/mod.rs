@@ -11,7 +11,7 @@
 //!    [`robustness_cells`] (the robustness study's evaluations grouped by family).
 //! 3. statistics: [`stats`], [`survival`], [`pairing`], [`decide`], [`comparison`].
 //! 4. tables: [`table`] (one table, three renderings), [`columns`] (the columns tables share),
-//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`robustness_compare`],
+//!    [`table2`], [`tables34`], [`run_table`], [`distance`], [`reproduction`], [`robustness_compare`],
 //!    [`robustness_gains`] and [`robustness`] (from the robustness study's evaluations, not from runs).
 //! 5. figures: [`figures`], `trajectories` (figures 7 and 8), [`robustness_figures`].
 //! 6. documents: [`claims`] (the statistics, with their tables and figures), [`beside`] (one
@@ -31,6 +31,7 @@ pub mod format;
 pub mod metrics;
 pub mod pairing;
 pub mod paper;
+pub mod reproduction;
 pub mod robustness;
 pub mod robustness_cells;
 pub mod robustness_compare;
@@ -205,6 +206,10 @@ pub fn report(
     if cfg.distance {
         md += "\n";
         md += &distance::write(out, &runs, cfg).context("the distance to the paper")?;
+    }
+    if cfg.reproduction {
+        md += "\n";
+        md += &reproduction::write(out, &runs, &cells, cfg).context("the paper's numbers")?;
     }
     Ok(md)
 }

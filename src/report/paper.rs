@@ -4,9 +4,10 @@ use super::cells::CellKey;
 use crate::replay::Algorithm;
 
 /// Table 2's figures for the cell `key` at `p`: the paper's own learner's cells only (a TD3
-/// cell has none, whatever its sampler).
-pub fn table2_of(key: &CellKey, p: f64) -> Option<(f64, f64, f64)> {
-    table2(key.algorithm(), p).filter(|_| !key.learns_with_td3())
+/// cell has none, whatever its sampler), or TD3's only where `td3_as_paper`
+/// ([`crate::report::settings::ReportConfig::td3_as_paper`]).
+pub fn table2_of(key: &CellKey, p: f64, td3_as_paper: bool) -> Option<(f64, f64, f64)> {
+    table2(key.algorithm(), p).filter(|_| key.learns_with_td3() == td3_as_paper)
 }
 
 /// Table 2: (average reward, reward variance, episodes to -40) per algorithm and p (None
@@ -60,5 +61,49 @@ pub fn table4(algorithm: Algorithm) -> Option<[f64; 4]> {
         Algorithm::PerDdpg => Some([0.0792, 0.0027, 0.1415, 0.0026]),
         Algorithm::Aerdpg => Some([0.0399, 0.0012, 0.1349, 0.0020]),
         Algorithm::Lap => None,
+    }
+}
+
+/// One of the paper's numbers beside ours (`reproduction.{md,csv,tex}`): where it stands in
+/// the paper, and our mean over the seeds of the cell that stands for it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Beside {
+    /// The paper's table: 2, 3 or 4.
+    pub table: u8,
+    /// The paper's algorithm.
+    pub algorithm: Algorithm,
+    /// The target-motion probability of the paper's cell (Table 3: 0; Table 4: 0.25).
+    pub p: f64,
+    /// Our cell's label.
+    pub cell: String,
+    /// What is measured: the table's column.
+    pub quantity: String,
+    /// Decimals of the quantity in the tables.
+    pub digits: usize,
+    /// The paper's number.
+    pub paper: f64,
+    /// Our mean with its interval, in the runs' own reward (None: no seed has a value).
+    pub ours: Option<Interval>,
+    /// How many of the cell's seeds have a value, and of how many.
+    pub seeds: (usize, usize),
+    /// Our mean under the SPEC reward, for Table 2's numbers of runs of another reading.
+    pub spec: Option<Interval>,
+}
+
+/// A mean with the bounds of its interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// The mean.
+    pub mean: f64,
+    /// The interval's lower bound.
+    pub lo: f64,
+    /// Its upper bound.
+    pub hi: f64,
+}
+
+impl Interval {
+    /// Whether `x` lies inside the interval (bounds included).
+    pub fn holds(&self, x: f64) -> bool {
+        self.lo <= x && x <= self.hi
     }
 }

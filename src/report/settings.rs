@@ -75,6 +75,13 @@ pub struct ReportConfig {
     /// Also write `distance.{md,csv,tex}`: each cell trained at p = 0 against seven of the
     /// paper's AERDPG numbers (issue 44's distance to the paper).
     pub distance: bool,
+    /// Set TD3's cells, not the paper's own learner's, beside the paper's numbers (Tables 2-4
+    /// and the claims' directions), each under its sampler's algorithm: for a study where TD3
+    /// stands for the paper's configuration (issue 44's stage 2, `results/fidelity/`).
+    pub td3_as_paper: bool,
+    /// Also write `reproduction.{md,csv,tex}`: each of the paper's numbers of Tables 2-4 that
+    /// a cell stands for, beside ours, and whether our interval holds it.
+    pub reproduction: bool,
 }
 
 impl Default for ReportConfig {
@@ -92,6 +99,8 @@ impl Default for ReportConfig {
             collapse_below: m.collapse_below,
             reference: String::new(),
             distance: false,
+            td3_as_paper: false,
+            reproduction: false,
         }
     }
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use super::cells::{cells, CellKey};
 use super::columns::CellColumns;
 use super::metrics::RunMetrics;
-use super::paper;
+use super::paper::{self, Beside, Interval};
 use super::runs::RunInfo;
 use super::settings::{ReportConfig, Resamples};
 use super::stats;
@@ -46,6 +46,15 @@ impl Aggregate {
             hi,
             iqm: stats::iqm(values),
         }
+    }
+
+    /// The mean and its interval, or None over no values.
+    fn interval(&self) -> Option<Interval> {
+        (self.n > 0).then_some(Interval {
+            mean: self.mean,
+            lo: self.lo,
+            hi: self.hi,
+        })
     }
 
     /// "mean [lo, hi]" rounded to `digits`, or "n/a" over no values.
@@ -90,14 +99,9 @@ pub struct Cell {
     pub episodes: Aggregate,
     /// Episodes to the threshold, single raw episode (over the runs that reached it).
     pub episodes_raw: Aggregate,
-}
-
-impl Cell {
-    /// The paper's (average reward, reward variance, episodes) of this cell, if it has one (a
-    /// TD3 cell has none: the paper's figures are its own learner's).
-    fn paper(&self) -> Option<(f64, f64, f64)> {
-        paper::table2_of(&self.key, self.p)
-    }
+    /// The paper's (average reward, reward variance, episodes) of this cell, if it has one
+    /// ([`paper::table2_of`]).
+    pub paper: Option<(f64, f64, f64)>,
 }
 
 /// Table 2 cells of the experiment's runs.
@@ -128,6 +132,7 @@ pub fn table2_cells(
             })
             .collect();
         out.push(Cell {
+            paper: paper::table2_of(&key, config.env.p, cfg.td3_as_paper),
             algorithm: config.algorithm,
             p: config.env.p,
             done: count(|s| *s == RunState::Done),
@@ -147,6 +152,44 @@ pub fn table2_cells(
             ),
             key,
         });
+    }
+    out
+}
+
+/// The paper's Table 2 numbers beside the cells that stand for them ([`Cell::paper`]), for
+/// `reproduction.md`; `spec`: the same cells under the SPEC reward (none where every run is of
+/// the SPEC reading).
+pub fn paper_beside(cells: &[Cell], spec: &[Cell], cfg: &ReportConfig) -> Vec<Beside> {
+    type Of = fn(&Cell) -> &Aggregate;
+    type PaperOf = fn((f64, f64, f64)) -> f64;
+    let quantities: [(String, usize, Of, PaperOf); 3] = [
+        ("average reward".into(), 2, |c| &c.average_reward, |p| p.0),
+        ("reward variance".into(), 1, |c| &c.reward_variance, |p| p.1),
+        (
+            format!("episodes to {}", cfg.threshold),
+            0,
+            |c| &c.episodes,
+            |p| p.2,
+        ),
+    ];
+    let mut out = Vec::new();
+    for c in cells {
+        let Some(paper) = c.paper else { continue };
+        let under_spec = spec.iter().find(|s| s.key == c.key && s.p == c.p);
+        for (quantity, digits, of, paper_of) in &quantities {
+            out.push(Beside {
+                table: 2,
+                algorithm: c.algorithm,
+                p: c.p,
+                cell: c.key.label(),
+                quantity: quantity.clone(),
+                digits: *digits,
+                paper: paper_of(paper),
+                ours: of(c).interval(),
+                seeds: (of(c).n, c.done),
+                spec: under_spec.and_then(|s| of(s).interval()),
+            });
+        }
     }
     out
 }
@@ -187,7 +230,7 @@ fn paper_column<'a>(
     which: fn((f64, f64, f64)) -> f64,
 ) -> Columns<'a, Cell> {
     columns.column("paper", &[csv], move |c| {
-        let v = c.paper().map(which);
+        let v = c.paper.map(which);
         (pretty(v, digits), vec![raw(v)])
     })
 }
@@ -362,6 +405,7 @@ mod tests {
                     reward_variance: aggregate("reward_variance", done),
                     episodes: aggregate("episodes", count("episodes_reached")),
                     episodes_raw: aggregate("episodes_raw", count("episodes_raw_reached")),
+                    paper: paper::table2(algorithm, p),
                 }
             })
             .collect()
@@ -423,6 +467,7 @@ mod tests {
             reward_variance: reward,
             episodes: none,
             episodes_raw: none,
+            paper: None,
         };
         let out = tempfile::tempdir().unwrap();
         let md = write(

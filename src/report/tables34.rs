@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::cells::SPEC_RETURN_COLUMN;
 use super::controllers::{evaluated, median_seed, paper_algorithms, pd_group, spec_return, Group};
-use super::paper;
+use super::paper::{self, Beside, Interval};
 use super::runs::RunInfo;
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap_ci, mean};
@@ -25,19 +25,42 @@ struct Metric {
     value: fn(&ControllerReport) -> Option<f64>,
 }
 
+/// The mean of a metric over the `over` of a group's `seeds` seeds that have a value (a
+/// settling time exists only for seeds that settle), with its bootstrap interval.
+struct SeedMean {
+    mean: Option<f64>,
+    lo: f64,
+    hi: f64,
+    over: usize,
+    seeds: usize,
+}
+
+impl SeedMean {
+    /// `m`'s mean over the seeds of `g`.
+    fn of(g: &Group, m: &Metric, cfg: &ReportConfig) -> Self {
+        let v: Vec<f64> = g
+            .seeds
+            .iter()
+            .filter_map(|e| (m.value)(&e.report))
+            .collect();
+        let reps = cfg.resamples(Resamples::Table);
+        let (lo, hi) = bootstrap_ci(&v, mean, reps, cfg.confidence, cfg.bootstrap_seed);
+        Self {
+            mean: if v.is_empty() { None } else { Some(mean(&v)) },
+            lo,
+            hi,
+            over: v.len(),
+            seeds: g.seeds.len(),
+        }
+    }
+}
+
 /// One metric's value in a row.
 enum Value {
     /// The median seed's.
     Seed(Option<f64>),
-    /// The mean over the `over` of `seeds` seeds that have a value (a settling time exists
-    /// only for seeds that settle), with its bootstrap interval.
-    Mean {
-        mean: Option<f64>,
-        lo: f64,
-        hi: f64,
-        over: usize,
-        seeds: usize,
-    },
+    /// The mean over seeds.
+    Mean(SeedMean),
     /// The paper's (None: it states none).
     Paper(Option<f64>),
 }
@@ -48,13 +71,13 @@ impl Value {
         let none = String::new;
         match *self {
             Value::Seed(v) => (pretty(v, digits), vec![raw(v), none(), none()]),
-            Value::Mean {
+            Value::Mean(SeedMean {
                 mean,
                 lo,
                 hi,
                 over,
                 seeds,
-            } => {
+            }) => {
                 let of = if over < seeds {
                     format!(" ({over} of {seeds} seeds)")
                 } else {
@@ -146,22 +169,7 @@ fn group_rows(
         }
         let values = metrics
             .iter()
-            .map(|m| {
-                let v: Vec<f64> = g
-                    .seeds
-                    .iter()
-                    .filter_map(|e| (m.value)(&e.report))
-                    .collect();
-                let reps = cfg.resamples(Resamples::Table);
-                let (lo, hi) = bootstrap_ci(&v, mean, reps, cfg.confidence, cfg.bootstrap_seed);
-                Value::Mean {
-                    mean: if v.is_empty() { None } else { Some(mean(&v)) },
-                    lo,
-                    hi,
-                    over: v.len(),
-                    seeds: g.seeds.len(),
-                }
-            })
+            .map(|m| Value::Mean(SeedMean::of(g, m, cfg)))
             .collect();
         rows.push(Row {
             label: g.label.clone(),
@@ -174,15 +182,16 @@ fn group_rows(
     rows
 }
 
-/// The paper's row of each of its algorithms among `groups`: `values` of the algorithm, then
-/// `blank` metrics it states nothing of.
+/// The paper's row of each of its algorithms among `groups` ([`paper_algorithms`]): `values`
+/// of the algorithm, then `blank` metrics it states nothing of.
 fn paper_rows(
     groups: &[Group],
     values: impl Fn(Algorithm) -> Vec<f64>,
     blank: usize,
     (train_p, eval_p): (f64, f64),
+    cfg: &ReportConfig,
 ) -> Vec<Row> {
-    paper_algorithms(groups)
+    paper_algorithms(groups, cfg.td3_as_paper)
         .into_iter()
         .map(|a| Row {
             label: a.label().to_string(),
@@ -280,6 +289,62 @@ const TABLE4: [Metric; 4] = [
     metric("msd z (m^2)", "msd_z", 5, |r| r.msd_z),
 ];
 
+/// The paper's numbers of Tables 3 and 4 beside the cells that stand for them (the paper's
+/// learner's, or TD3's with [`ReportConfig::td3_as_paper`]), for `reproduction.md`: Table 3 of
+/// the actors trained and tested at p = 0, Table 4 of those trained at p = 0.25 (else at 0,
+/// as Table 4 takes them) and tested at 0.25.
+pub(super) fn paper_beside(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<Beside>> {
+    let mut dynamic = evaluated(runs, 0.25, 0.25)?;
+    if dynamic.is_empty() {
+        dynamic = evaluated(runs, 0.0, 0.25)?;
+    }
+    let static_groups = evaluated(runs, 0.0, 0.0)?;
+    let mut out = beside(&static_groups, (3, 0.0), &TABLE3, cfg, |a| {
+        paper::table3(a).map(Vec::from)
+    });
+    out.extend(beside(&dynamic, (4, 0.25), &TABLE4, cfg, |a| {
+        paper::table4(a).map(Vec::from)
+    }));
+    Ok(out)
+}
+
+/// The paper's numbers `of` its algorithm in `(table, p)` beside the `metrics` of each group
+/// that stands for one ([`paper_beside`]).
+fn beside(
+    groups: &[Group],
+    (table, p): (u8, f64),
+    metrics: &[Metric],
+    cfg: &ReportConfig,
+    of: impl Fn(Algorithm) -> Option<Vec<f64>>,
+) -> Vec<Beside> {
+    let mut out = Vec::new();
+    for g in groups.iter().filter(|g| g.td3 == cfg.td3_as_paper) {
+        let Some((algorithm, numbers)) = g.algorithm.and_then(|a| Some((a, of(a)?))) else {
+            continue;
+        };
+        for (m, paper) in metrics.iter().zip(numbers) {
+            let s = SeedMean::of(g, m, cfg);
+            out.push(Beside {
+                table,
+                algorithm,
+                p,
+                cell: g.label.clone(),
+                quantity: m.header.to_string(),
+                digits: m.digits,
+                paper,
+                ours: s.mean.map(|mean| Interval {
+                    mean,
+                    lo: s.lo,
+                    hi: s.hi,
+                }),
+                seeds: (s.over, s.seeds),
+                spec: None,
+            });
+        }
+    }
+    out
+}
+
 /// Draws the trajectories figure of a table's groups, `(dir, groups, base config, p, stem)`:
 /// the figures layer's, passed to [`report`] by the document, so that the tables need not
 /// import the figures.
@@ -324,6 +389,7 @@ pub(super) fn report(
             |a| paper::table3(a).expect("a paper algorithm").to_vec(),
             usize::from(readings),
             at,
+            cfg,
         ));
         let intro = format!(
             "# Table 3: static target (p = 0)\n\nActors trained at p = 0, deterministic policy from the evaluation start (1 m at 45 degrees, upper left), \
@@ -358,6 +424,7 @@ pub(super) fn report(
                 |a| paper::table4(a).expect("a paper algorithm").to_vec(),
                 0,
                 (0.25, 0.25),
+                cfg,
             ));
             trajectories(experiment_dir, &groups, &base, eval_p, "figure8_dynamic")?;
         }
@@ -426,20 +493,20 @@ mod tests {
                 "PD (Kp 2, Kd 1.25)",
                 Controller::MeanOf(3),
                 vec![
-                    Value::Mean {
+                    Value::Mean(SeedMean {
                         mean: Some(2.5),
                         lo: 2.0,
                         hi: 3.0,
                         over: 2,
                         seeds: 3,
-                    },
-                    Value::Mean {
+                    }),
+                    Value::Mean(SeedMean {
                         mean: None,
                         lo: f64::NAN,
                         hi: f64::NAN,
                         over: 0,
                         seeds: 3,
-                    },
+                    }),
                 ],
             ),
             row(

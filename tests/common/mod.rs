@@ -72,6 +72,24 @@ pub fn read_csv(path: &Path) -> polars::prelude::DataFrame {
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// A column of a CSV read back, as text (a missing value as "").
+pub fn strings(df: &polars::prelude::DataFrame, name: &str) -> Vec<String> {
+    use polars::prelude::*;
+    let c = df.column(name).unwrap().cast(&DataType::String).unwrap();
+    let c = c.str().unwrap();
+    (0..c.len())
+        .map(|i| c.get(i).unwrap_or_default().to_string())
+        .collect()
+}
+
+/// A column of a CSV read back, as numbers (a missing value as NaN).
+pub fn numbers(df: &polars::prelude::DataFrame, name: &str) -> Vec<f64> {
+    use polars::prelude::*;
+    let c = df.column(name).unwrap().cast(&DataType::Float64).unwrap();
+    let c = c.f64().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect()
+}
+
 /// P(a > b) with ties one half, over all n m pairs: the Mann-Whitney statistic, computed
 /// pair by pair as the report's probability of improvement is defined.
 pub fn mann_whitney(a: &[f64], b: &[f64]) -> f64 {

@@ -99,9 +99,9 @@ pub(super) fn verdicts(
                         .collect()
                 };
                 let better = Improvement::of(&values(a), &values(o), cfg);
-                let paper = crate::report::paper::table2_of(&a.key, a.p)
-                    .zip(crate::report::paper::table2_of(&o.key, a.p))
-                    .map(|(pa, po)| claim.paper(pa, po));
+                let of =
+                    |c: &CellRuns| crate::report::paper::table2_of(&c.key, a.p, cfg.td3_as_paper);
+                let paper = of(a).zip(of(o)).map(|(pa, po)| claim.paper(pa, po));
                 let claimed = Claimed {
                     aerdpg: a,
                     other: o,

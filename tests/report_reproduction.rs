@@ -1,0 +1,171 @@
+//! The paper's numbers beside ours (`reproduction.csv`, issue 44's stage 2): a tiny sweep of
+//! TD3 under the |eta| reading with the SPEC-reward return recorded; each of the paper's
+//! numbers is the paper's (typed here from its Tables 2-4), our Table 2 means are the means
+//! over seeds of the late-stage returns read here from each run's `episodes.parquet` (own and
+//! SPEC reward), the Tables 3 and 4 means are those of `table3.csv` and `table4.csv`, and the
+//! ratio and the interval's verdict follow from them.
+
+mod common;
+
+use std::path::Path;
+use std::process::Output;
+
+use common::tiny::Tiny;
+use common::{numbers, read_csv, strings};
+use polars::prelude::*;
+
+/// The paper's Table 2 (average reward, reward variance, episodes to -40) of DDPG and AERDPG at
+/// p = 0 and 0.25, and Table 3's sway settling time of AERDPG, as printed.
+const PAPER_TABLE2: [(&str, f64, [f64; 3]); 4] = [
+    ("ddpg", 0.0, [-18.4416, 41.3573, 732.0]),
+    ("ddpg", 0.25, [-36.6492, 63.3247, 1021.0]),
+    ("aerdpg", 0.0, [-16.2437, 30.8670, 647.0]),
+    ("aerdpg", 0.25, [-34.7070, 53.2815, 894.0]),
+];
+const PAPER_AERDPG_SWAY_SETTLING: f64 = 2.7473;
+
+fn report(dir: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["report".to_string(), dir.display().to_string()];
+    for s in extra {
+        args.extend(["--set".to_string(), s.to_string()]);
+    }
+    std::process::Command::new(common::bin())
+        .args(&args)
+        .output()
+        .unwrap()
+}
+
+/// The late-stage mean of `column` (episodes 8..16 of 16: the report's default late half) of
+/// each run of `exp` trained with `algorithm` at `p`, averaged over those runs.
+fn late_mean(exp: &Path, algorithm: &str, p: f64, column: &str) -> f64 {
+    let mut per_run = Vec::new();
+    // The report's figures share the directory with the runs.
+    for dir in common::run_dirs(exp)
+        .iter()
+        .filter(|d| d.join("DONE").exists())
+    {
+        let config: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap())
+                .unwrap();
+        let c = &config["config"];
+        if c["algorithm"] != algorithm || c["env"]["p"].as_f64() != Some(p) {
+            continue;
+        }
+        let file = std::fs::File::open(dir.join("episodes.parquet")).unwrap();
+        let df = ParquetReader::new(file).finish().unwrap();
+        let returns = numbers(&df, column);
+        assert_eq!(returns.len(), 16);
+        per_run.push(returns[8..].iter().sum::<f64>() / 8.0);
+    }
+    assert_eq!(per_run.len(), 2, "{algorithm} p = {p}");
+    per_run.iter().sum::<f64>() / 2.0
+}
+
+#[test]
+fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = Tiny {
+        name: "candidate",
+        seeds: 2,
+        algorithms: &["ddpg", "aerdpg"],
+        p: &[0.0, 0.25],
+        agent: "learner = \"td3\"\n",
+        train: "spec_return = true\n",
+        eval_p: &[0.0, 0.25],
+        tail: "[env.reward]\nposition = \"norm\"\n",
+        ..Tiny::report_sized()
+    };
+    let spec_path = dir.path().join("candidate.toml");
+    std::fs::write(&spec_path, spec.toml()).unwrap();
+    let results = dir.path().join("results");
+    common::run_ok(&spec_path, &results, "2");
+    let exp = results.join("candidate");
+
+    // TD3's cells stand for none of the paper's unless the report says so.
+    let out = report(&exp, &["report.reproduction=true"]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    assert!(!exp.join("reproduction.csv").exists());
+
+    let out = report(
+        &exp,
+        &["report.reproduction=true", "report.td3_as_paper=true"],
+    );
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let df = read_csv(&exp.join("reproduction.csv"));
+    let (tables, algorithms, ps, quantities) = (
+        numbers(&df, "table"),
+        strings(&df, "algorithm"),
+        numbers(&df, "p"),
+        strings(&df, "quantity"),
+    );
+    let (paper, ours, spec_mean) = (
+        numbers(&df, "paper"),
+        numbers(&df, "ours_mean"),
+        numbers(&df, "spec_mean"),
+    );
+    let row = |table: f64, algorithm: &str, p: f64, quantity: &str| {
+        (0..df.height())
+            .find(|&i| {
+                tables[i] == table
+                    && algorithms[i] == algorithm
+                    && ps[i] == p
+                    && quantities[i] == quantity
+            })
+            .unwrap_or_else(|| panic!("no row {table} {algorithm} {p} {quantity}: {df}"))
+    };
+    // Table 2: 3 numbers of each of the 4 cells; Table 3: 6 of each of the 2 algorithms at
+    // p = 0; Table 4: 4 of each at p = 0.25.
+    assert_eq!(df.height(), 12 + 12 + 8, "{df}");
+    for (algorithm, p, numbers) in PAPER_TABLE2 {
+        let i = row(2.0, algorithm, p, "average reward");
+        assert_eq!(paper[i], numbers[0]);
+        let own = late_mean(&exp, algorithm, p, "return");
+        let under_spec = late_mean(&exp, algorithm, p, "return_spec");
+        assert!((ours[i] - own).abs() < 1e-9, "{} vs {own}", ours[i]);
+        assert!((spec_mean[i] - under_spec).abs() < 1e-9, "{}", spec_mean[i]);
+        assert!(own != under_spec, "the readings differ");
+        assert_eq!(paper[row(2.0, algorithm, p, "reward variance")], numbers[1]);
+        assert_eq!(paper[row(2.0, algorithm, p, "episodes to -40")], numbers[2]);
+    }
+    // Tables 3 and 4: the means of the tables' own mean-over-seeds rows.
+    let i = row(3.0, "aerdpg", 0.0, "sway settling time (s)");
+    assert_eq!(paper[i], PAPER_AERDPG_SWAY_SETTLING);
+    for (table, file, quantity, column) in [
+        (
+            3.0,
+            "table3.csv",
+            "heave steady-state error (m)",
+            "steady_state_error_z",
+        ),
+        (4.0, "table4.csv", "mean |y| (m)", "mean_abs_y"),
+    ] {
+        let t = read_csv(&exp.join(file));
+        let controllers = strings(&t, "controller");
+        let j = (0..t.height())
+            .find(|&j| controllers[j] == "TD3 + AER (mean of 2 seeds)")
+            .unwrap_or_else(|| panic!("{t}"));
+        let p = if table == 3.0 { 0.0 } else { 0.25 };
+        assert_eq!(
+            ours[row(table, "aerdpg", p, quantity)],
+            numbers(&t, column)[j]
+        );
+    }
+    // Each ratio is ours / paper, and the interval holds the paper's number or not.
+    let (ratio, lo, hi, holds) = (
+        numbers(&df, "ours_ratio"),
+        numbers(&df, "ours_ci_low"),
+        numbers(&df, "ours_ci_high"),
+        strings(&df, "ours_holds"),
+    );
+    for i in 0..df.height() {
+        if ours[i].is_nan() {
+            assert_eq!(holds[i], "");
+            continue;
+        }
+        assert!((ratio[i] - ours[i] / paper[i]).abs() < 1e-12);
+        let inside = lo[i] <= paper[i] && paper[i] <= hi[i];
+        assert_eq!(holds[i], if inside { "yes" } else { "no" });
+    }
+    // Only Table 2 measures a reward (its episodes to -40 only where a run reaches it).
+    assert!((0..df.height()).all(|i| tables[i] == 2.0 || spec_mean[i].is_nan()));
+}
