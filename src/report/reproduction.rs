@@ -20,12 +20,12 @@ fn ratio(ours: Option<Interval>, paper: f64) -> Option<f64> {
     ours.map(|o| o.mean / paper)
 }
 
-/// The factor between ours and the paper's, exp |ln(ours / paper)| (1: the paper's number; 2:
-/// off by a factor of two either way), or None where the signs differ.
+/// The factor between ours and the paper's, the larger of ours / paper and its inverse (1: the
+/// paper's number; 2: off by a factor of two either way), or None where the signs differ.
 pub fn factor(ours: Option<Interval>, paper: f64) -> Option<f64> {
     ratio(ours, paper)
         .filter(|r| *r > 0.0 && r.is_finite())
-        .map(|r| r.ln().abs().exp())
+        .map(|r| r.max(1.0 / r))
 }
 
 /// One table's summary: how many of its numbers our intervals hold, of how many we have, and
