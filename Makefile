@@ -99,7 +99,8 @@ reports: build
 	report sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
 	report fidelity --with $(RESULTS)/table2 --only env.p=0 --only algorithm=aerdpg --set report.distance=true; \
 	report lap-decomposed --with $(RESULTS)/sound-learners --with $(RESULTS)/table2 --only env.p=0.25; \
-	report fidelity --only variant=td3-norm --beside $(RESULTS)/table2 --set report.td3_as_paper=true --set report.reproduction=true
+	report fidelity --only variant=td3-norm --beside $(RESULTS)/table2 --set report.td3_as_paper=true --set report.reproduction=true; \
+	report fidelity --only variant=td3-norm --beside $(RESULTS)/table2 --set report.td3_as_paper=true --set report.reproduction=true --set report.units=spec
 
 # Beyond the paper (issue 46): the PD and every committed actor scored over perturbations of
 # the environment, on common random numbers (evaluation only; resumes per controller; about

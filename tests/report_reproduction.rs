@@ -3,7 +3,8 @@
 //! numbers is the paper's (typed here from its Tables 2-4), our Table 2 means are the means
 //! over seeds of the late-stage returns read here from each run's `episodes.parquet` (own and
 //! SPEC reward), the Tables 3 and 4 means are those of `table3.csv` and `table4.csv`, and the
-//! ratio and the interval's verdict follow from them.
+//! ratio and the interval's verdict follow from them. And a whole report under the SPEC reward
+//! (`report.units = "spec"`), read against the same returns.
 
 mod common;
 
@@ -61,25 +62,35 @@ fn late_mean(exp: &Path, algorithm: &str, p: f64, column: &str) -> f64 {
     per_run.iter().sum::<f64>() / 2.0
 }
 
-#[test]
-fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
-    let dir = tempfile::tempdir().unwrap();
+/// A tiny sweep of TD3 under the |eta| reading, `train.spec_return` as given, at p = 0 and
+/// 0.25 under uniform and AER replay, 2 seeds: its experiment directory.
+fn sweep(dir: &Path, spec_return: bool) -> std::path::PathBuf {
     let spec = Tiny {
         name: "candidate",
         seeds: 2,
         algorithms: &["ddpg", "aerdpg"],
         p: &[0.0, 0.25],
         agent: "learner = \"td3\"\n",
-        train: "spec_return = true\n",
+        train: if spec_return {
+            "spec_return = true\n"
+        } else {
+            ""
+        },
         eval_p: &[0.0, 0.25],
         tail: "[env.reward]\nposition = \"norm\"\n",
         ..Tiny::report_sized()
     };
-    let spec_path = dir.path().join("candidate.toml");
+    let spec_path = dir.join("candidate.toml");
     std::fs::write(&spec_path, spec.toml()).unwrap();
-    let results = dir.path().join("results");
+    let results = dir.join("results");
     common::run_ok(&spec_path, &results, "2");
-    let exp = results.join("candidate");
+    results.join("candidate")
+}
+
+#[test]
+fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path(), true);
 
     // TD3's cells stand for none of the paper's unless the report says so.
     let out = report(&exp, &["report.reproduction=true"]);
@@ -168,4 +179,52 @@ fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
     }
     // Only Table 2 measures a reward (its episodes to -40 only where a run reaches it).
     assert!((0..df.height()).all(|i| tables[i] == 2.0 || spec_mean[i].is_nan()));
+}
+
+/// `report.units = "spec"`: every run's Table 2 metrics are its late-stage SPEC-reward
+/// returns (read back here from `episodes.parquet`), in a subset of its own beside the runs'
+/// own; runs made without `train.spec_return` are refused, naming the run and the key.
+#[test]
+fn a_report_under_the_spec_reward_reads_every_run_in_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = sweep(dir.path(), true);
+    assert!(report(&exp, &[]).status.success());
+    let out = report(&exp, &["report.units=spec"]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let spec_dir = exp.join("subsets").join("units=spec");
+    for (dir, column) in [(&exp, "return"), (&spec_dir, "return_spec")] {
+        let runs = read_csv(&dir.join("runs.csv"));
+        let (algorithms, ps, rewards) = (
+            strings(&runs, "algorithm"),
+            numbers(&runs, "p"),
+            numbers(&runs, "average_reward"),
+        );
+        for (algorithm, p, _) in PAPER_TABLE2 {
+            let of: Vec<f64> = (0..runs.height())
+                .filter(|&i| algorithms[i] == algorithm && ps[i] == p)
+                .map(|i| rewards[i])
+                .collect();
+            let mean = of.iter().sum::<f64>() / of.len() as f64;
+            let expected = late_mean(&exp, algorithm, p, column);
+            assert!(
+                (mean - expected).abs() < 1e-9,
+                "{column}: {mean} vs {expected}"
+            );
+        }
+    }
+    let table2 = std::fs::read_to_string(spec_dir.join("table2.md")).unwrap();
+    assert!(
+        table2.contains("Every return here is under the SPEC reward"),
+        "{table2}"
+    );
+
+    let other = tempfile::tempdir().unwrap();
+    let exp = sweep(other.path(), false);
+    let out = report(&exp, &["report.units=spec"]);
+    assert!(!out.status.success());
+    let err = common::stderr(&out);
+    assert!(
+        err.contains("has no return under the SPEC reward") && err.contains("train.spec_return"),
+        "{err}"
+    );
 }

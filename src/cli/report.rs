@@ -9,7 +9,7 @@ use clap::Args;
 use super::experiment::Filters;
 use super::UsageError;
 use crate::config::{parse_setting, set_in};
-use crate::report::runs::{experiment_name, RunInfo};
+use crate::report::runs::{experiment_name, RunInfo, Units};
 use crate::report::{report, ReportConfig};
 
 /// Arguments of `auvtrack report`.
@@ -32,7 +32,8 @@ pub struct ReportArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
     /// Report only the runs whose config has KEY=VALUE, or of a variant (variant=NAME); the
-    /// tables then go to DIR/subsets/<filters>/ (repeat a key for alternatives).
+    /// tables then go to DIR/subsets/<filters>/ (repeat a key for alternatives; with
+    /// `--set report.units=spec`, to DIR/subsets/<filters>,units=spec/).
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
     /// Report only the sealed runs (done or failed), as if the unfinished ones were not there:
@@ -94,7 +95,9 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let with = (args.with.iter()).map(|d| format!("with={}", experiment_name(d)));
-    let subset: Vec<String> = with.chain(args.only.iter().cloned()).collect();
+    // A reading under the SPEC reward is a report of its own, beside the runs' own.
+    let units = (cfg.units == Units::Spec).then(|| "units=spec".to_string());
+    let subset: Vec<String> = with.chain(args.only.iter().cloned()).chain(units).collect();
     let out = if subset.is_empty() {
         args.dir.clone()
     } else {

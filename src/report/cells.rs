@@ -5,7 +5,7 @@ use std::cmp::Ordering;
 
 use serde_json::Value;
 
-use super::runs::RunInfo;
+use super::runs::{RunInfo, Units};
 use crate::agent::Learner;
 use crate::replay::Algorithm;
 
@@ -14,15 +14,24 @@ use crate::replay::Algorithm;
 pub const SPEC_RETURN_COLUMN: &str = "return under the SPEC reward";
 
 /// A sentence for the tables that set runs of different reward readings (`env.reward`) side
-/// by side, with a leading space to follow a sentence; "" where all runs share one reading. A
-/// return is in its own run's reward, so levels, the threshold and comparisons of scores do
-/// not carry across readings.
-pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>) -> String {
-    let mut readings = runs
+/// by side, with a leading space to follow a sentence; "" where all runs share one reading. In
+/// the runs' own `units` a return is in its own run's reward, so levels, the threshold and
+/// comparisons of scores do not carry across readings; under the SPEC reward every run's
+/// returns are in one reward, which the sentence says where a run reads it otherwise.
+pub fn readings_note<'a>(runs: impl IntoIterator<Item = &'a RunInfo>, units: Units) -> String {
+    let readings: Vec<_> = runs
         .into_iter()
-        .filter_map(|r| r.config.as_ref().map(|c| c.env.reward));
-    let first = readings.next();
-    if readings.all(|r| Some(r) == first) {
+        .filter_map(|r| r.config.as_ref().map(|c| c.env.reward))
+        .collect();
+    if units == Units::Spec {
+        if readings.iter().all(|r| r.is_spec()) {
+            String::new()
+        } else {
+            " Every return here is under the SPEC reward (`report.units = \"spec\"`): a run of another reading \
+             (`env.reward`) is read in the SPEC-reward returns it records (`train.spec_return`)."
+                .to_string()
+        }
+    } else if readings.iter().all(|r| Some(r) == readings.first()) {
         String::new()
     } else {
         format!(

@@ -9,7 +9,7 @@ use sha2::{Digest, Sha256};
 use super::controllers::{evaluated, Group};
 use super::metrics::RunMetrics;
 use super::paper;
-use super::runs::{run_metrics_in, RunInfo, Units};
+use super::runs::{run_metrics, RunInfo, Units};
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap, mean, percentile_interval, Resampled};
 use super::table::{pretty, raw, Columns, Table};
@@ -303,7 +303,7 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
         .iter()
         .flat_map(|g| g.seeds.iter().filter_map(|e| e.run.clone()))
         .collect();
-    let own = run_metrics_in(&trained, cfg.metrics(), Units::Own)?;
+    let own = run_metrics(&trained, cfg.metrics(), Units::Own)?;
     // Only the runs that have a return under the SPEC reward: a run of another reading made
     // without `train.spec_return` has no such numbers.
     let with_spec: Vec<RunInfo> = trained
@@ -315,7 +315,7 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
         })
         .cloned()
         .collect();
-    let spec = run_metrics_in(&with_spec, cfg.metrics(), Units::Spec)?;
+    let spec = run_metrics(&with_spec, cfg.metrics(), Units::Spec)?;
     let never_settled = base.env.steps_per_episode as f64 * base.env.dt;
     groups.push(super::controllers::pd_group(&base, 0.0, &groups)?);
     let mut rows: Vec<Row> = groups

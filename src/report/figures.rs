@@ -335,7 +335,7 @@ pub fn learning_curves(
         return Ok(());
     }
     let refs: Vec<&RunInfo> = done.iter().collect();
-    let all = curves(&refs, "return")?;
+    let all = curves(&refs, "return", cfg.units)?;
     let groups = cells(&done);
     let by_algorithm = colour_by_algorithm(groups.iter().map(|(k, _)| k));
     let mut ps: Vec<f64> = done

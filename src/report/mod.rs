@@ -180,7 +180,7 @@ pub fn report(
             keys.join(", ")
         );
     }
-    let metrics = run_metrics(&runs, cfg.metrics())?;
+    let metrics = run_metrics(&runs, cfg.metrics(), cfg.units)?;
     run_table::write(out, &runs, &metrics, cfg.metrics())?;
     let cells = table2::table2_cells(&runs, &metrics, cfg);
     let mut name = runs::experiment_name(experiment_dir).to_string();
@@ -194,7 +194,7 @@ pub fn report(
         .filter(|r| r.state == RunState::Done)
         .filter_map(|r| r.config.as_ref().map(|c| c.train.episodes))
         .collect();
-    let note = cells::readings_note(&runs);
+    let note = cells::readings_note(&runs, cfg.units);
     let mut md = table2::write(out, name, &cells, &lengths, &damaged, &note, cfg)?;
     let statistics = claims::write(out, &runs, &metrics, cfg).context("statistics")?;
     md += "\n";

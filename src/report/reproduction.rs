@@ -9,7 +9,7 @@ use std::path::Path;
 
 use super::paper::{Beside, Interval};
 use super::robustness_cells::median;
-use super::runs::{run_metrics_in, RunInfo, Units};
+use super::runs::{run_metrics, RunInfo, Units};
 use super::settings::ReportConfig;
 use super::table::{pretty, raw, Columns, Table};
 use super::table2::{self, table2_cells, Cell};
@@ -166,7 +166,11 @@ fn table(rows: &[Beside], spec: bool, cfg: &ReportConfig) -> Table {
             };
             (text, vec![n.to_string(), of.to_string()])
         });
-    columns = unit_columns(columns, "own reward", "ours", &pct, |r| r.ours, |_| true);
+    let units = match cfg.units {
+        Units::Own => "own reward",
+        Units::Spec => "SPEC reward",
+    };
+    columns = unit_columns(columns, units, "ours", &pct, |r| r.ours, |_| true);
     if spec {
         columns = unit_columns(columns, "SPEC reward", "spec", &pct, under_spec, |r| {
             r.table == 2
@@ -177,7 +181,7 @@ fn table(rows: &[Beside], spec: bool, cfg: &ReportConfig) -> Table {
 
 /// The notes below the table: per table, how many numbers our intervals hold and the median
 /// factor, in each unit.
-fn notes(rows: &[Beside], spec: bool) -> String {
+fn notes(rows: &[Beside], spec: bool, cfg: &ReportConfig) -> String {
     let line = |units: fn(&Beside) -> Option<Interval>| {
         summaries(rows, units)
             .iter()
@@ -193,7 +197,11 @@ fn notes(rows: &[Beside], spec: bool) -> String {
             .collect::<Vec<_>>()
             .join("; ")
     };
-    let mut s = format!("\nIn the runs' own reward: {}.\n", line(|r| r.ours));
+    let units = match cfg.units {
+        Units::Own => "In the runs' own reward",
+        Units::Spec => "Under the SPEC reward",
+    };
+    let mut s = format!("\n{units}: {}.\n", line(|r| r.ours));
     if spec {
         s += &format!(
             "Under the SPEC reward (Tables 3 and 4 measure no reward): {}.\n",
@@ -205,8 +213,11 @@ fn notes(rows: &[Beside], spec: bool) -> String {
 
 /// The cells of `runs` under the SPEC reward, where some run reads the reward otherwise (its
 /// Table 2 in the paper's units if the paper's reward is SPEC's); none where every run is of
-/// the SPEC reading.
+/// the SPEC reading, or where the report reads every return under it already.
 fn spec_cells(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<Cell>> {
+    if cfg.units == Units::Spec {
+        return Ok(Vec::new());
+    }
     let reading = |r: &RunInfo| {
         r.config
             .as_ref()
@@ -220,7 +231,7 @@ fn spec_cells(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<Cell>>
         .filter(|r| reading(r).is_some_and(|(spec, recorded)| spec || recorded))
         .cloned()
         .collect();
-    let metrics = run_metrics_in(&with_spec, cfg.metrics(), Units::Spec)?;
+    let metrics = run_metrics(&with_spec, cfg.metrics(), Units::Spec)?;
     Ok(table2_cells(&with_spec, &metrics, cfg))
 }
 
@@ -258,7 +269,7 @@ pub fn write(
         }
     );
     let mut t = table(&rows, with_spec, cfg);
-    t.notes = notes(&rows, with_spec);
+    t.notes = notes(&rows, with_spec, cfg);
     Ok(t.write_all(
         out,
         "reproduction",

@@ -96,8 +96,9 @@ fn read_meta(file: &Path) -> Result<(serde_json::Value, Config), String> {
     Ok((meta, config))
 }
 
-/// Which reward a run's training returns are read in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Which reward a run's training returns are read in (`report.units`: `own`, `spec`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Units {
     /// The run's own `env.reward` reading (`return`, `return_final`).
     #[default]
@@ -127,13 +128,9 @@ fn return_columns(run: &RunInfo, units: Units) -> anyhow::Result<(&'static str, 
 }
 
 /// A lazy scan of the finished runs' `episodes.parquet`, with `run`, `late_start` and
-/// `late_end` columns (the late window of each run's own length).
-pub fn scan_episodes(runs: &[&RunInfo], s: MetricSettings) -> anyhow::Result<LazyFrame> {
-    scan_episodes_in(runs, s, Units::Own)
-}
-
-/// [`scan_episodes`] with the returns in `units` (as the columns `return` and `return_final`).
-pub fn scan_episodes_in(
+/// `late_end` columns (the late window of each run's own length), the returns in `units` (as
+/// the columns `return` and `return_final`).
+pub fn scan_episodes(
     runs: &[&RunInfo],
     s: MetricSettings,
     units: Units,
@@ -161,9 +158,13 @@ pub fn scan_episodes_in(
     Ok(concat(frames, UnionArgs::default())?)
 }
 
-/// The `return` column of each run, in episode order, keyed by run id.
-pub fn curves(runs: &[&RunInfo], column: &str) -> anyhow::Result<Vec<(String, Vec<f64>)>> {
-    let df = scan_episodes(runs, MetricSettings::default())?
+/// The column `column` of each run (`return`: in `units`), in episode order, keyed by run id.
+pub fn curves(
+    runs: &[&RunInfo],
+    column: &str,
+    units: Units,
+) -> anyhow::Result<Vec<(String, Vec<f64>)>> {
+    let df = scan_episodes(runs, MetricSettings::default(), units)?
         .select([col("run"), col("episode"), col(column)])
         .sort(["run", "episode"], SortMultipleOptions::default())
         .collect()?;
@@ -184,16 +185,9 @@ pub fn curves(runs: &[&RunInfo], column: &str) -> anyhow::Result<Vec<(String, Ve
 }
 
 /// Per-run metrics of every finished run and of every failed one that recorded its episodes
-/// (a diverged run: its curve up to the divergence), by id.
+/// (a diverged run: its curve up to the divergence), by id, the training returns read in
+/// `units`.
 pub fn run_metrics(
-    runs: &[RunInfo],
-    s: MetricSettings,
-) -> anyhow::Result<Vec<(String, RunMetrics)>> {
-    run_metrics_in(runs, s, Units::Own)
-}
-
-/// [`run_metrics`] with the training returns read in `units`.
-pub fn run_metrics_in(
     runs: &[RunInfo],
     s: MetricSettings,
     units: Units,
@@ -209,6 +203,6 @@ pub fn run_metrics_in(
     if done.is_empty() {
         return Ok(Vec::new());
     }
-    let df = per_run(scan_episodes_in(&done, s, units)?, s)?;
+    let df = per_run(scan_episodes(&done, s, units)?, s)?;
     (0..df.height()).map(|i| Ok(row(&df, i)?)).collect()
 }

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::metrics::MetricSettings;
+use super::runs::Units;
 
 /// Default of `report.bootstrap_reps`: resamples of every interval in the tables. At 10 000
 /// the Monte Carlo error of a 2.5 % or 97.5 % point is a small fraction of the interval's
@@ -82,6 +83,10 @@ pub struct ReportConfig {
     /// Also write `reproduction.{md,csv,tex}`: each of the paper's numbers of Tables 2-4 that
     /// a cell stands for, beside ours, and whether our interval holds it.
     pub reproduction: bool,
+    /// The reward the training returns are read in, for Table 2, the statistics, the claims
+    /// and the learning curves: `own` (each run's `env.reward`) or `spec` (SPEC §1's, from the
+    /// returns a run of another reading records with `train.spec_return`).
+    pub units: Units,
 }
 
 impl Default for ReportConfig {
@@ -101,6 +106,7 @@ impl Default for ReportConfig {
             distance: false,
             td3_as_paper: false,
             reproduction: false,
+            units: Units::Own,
         }
     }
 }

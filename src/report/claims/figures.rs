@@ -129,7 +129,7 @@ pub(super) fn curves_of(
                 .flat_map(|(_, c)| c.runs.iter().map(|(r, _)| *r))
         })
         .collect();
-    let all = curves(&runs, "return")?;
+    let all = curves(&runs, "return", cfg.units)?;
     let drawn = panels
         .iter()
         .map(|(title, cells)| Panel {

@@ -96,7 +96,7 @@ pub(super) fn improvement(
          each algorithm's runs resampled on their own. {}{}\n\n",
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note_of(cells),
+        readings_note_of(cells, cfg),
     );
     let md = t.write_all(out, "improvement", &intro, "Probability of improvement")?;
     Ok(format!("\n{md}"))

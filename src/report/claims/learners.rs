@@ -83,7 +83,7 @@ pub(super) fn learners(
          {pct} percentile intervals from {} bootstrap resamples, each learner's runs resampled on their own. {}{}\n\n",
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note_of(cells),
+        readings_note_of(cells, cfg),
     );
     let md = t.write_all(out, "learners", &intro, "TD3 against the paper's learner")?;
     Ok(format!("\n{md}"))

@@ -279,7 +279,7 @@ pub fn write(
         cfg.resamples(Resamples::KmMedian),
         cfg.threshold,
         cfg.collapse_below,
-        readings_note_of(&cells),
+        readings_note_of(&cells, cfg),
     );
     let mut md = t.write_all(out, "statistics", &intro, "Statistics of the runs")?;
 
@@ -320,8 +320,9 @@ pub fn write(
 }
 
 /// [`crate::report::cells::readings_note`] of the cells' runs.
-fn readings_note_of(cells: &[CellRuns]) -> String {
-    crate::report::cells::readings_note(cells.iter().flat_map(|c| c.runs.iter().map(|(r, _)| *r)))
+fn readings_note_of(cells: &[CellRuns], cfg: &ReportConfig) -> String {
+    let runs = cells.iter().flat_map(|c| c.runs.iter().map(|(r, _)| *r));
+    crate::report::cells::readings_note(runs, cfg.units)
 }
 
 /// The cell of algorithm `a` with the same setting, p and learner as `c`.

@@ -76,7 +76,7 @@ pub(super) fn over_reference(
         cfg.reference,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note_of(cells),
+        readings_note_of(cells, cfg),
     );
     let mut md = t.write_all(
         out,
@@ -165,7 +165,7 @@ pub(super) fn over_reference_across_p(
         cfg.reference,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note_of(cells),
+        readings_note_of(cells, cfg),
     );
     Ok(t.write_all(
         out,

@@ -183,7 +183,7 @@ pub(super) fn verdicts(
         cfg.threshold,
         cfg.resamples(Resamples::Table),
         decisions_note(cfg, rows.len()),
-        readings_note_of(cells),
+        readings_note_of(cells, cfg),
     );
     Ok(t.write_all(
         out,
