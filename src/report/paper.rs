@@ -82,11 +82,13 @@ pub struct Beside {
     pub digits: usize,
     /// The paper's number.
     pub paper: f64,
-    /// Our mean with its interval, in the runs' own reward (None: no seed has a value).
+    /// Our mean with its interval, in the report's units (`report.units`; None: no seed has a
+    /// value).
     pub ours: Option<Interval>,
     /// How many of the cell's seeds have a value, and of how many.
     pub seeds: (usize, usize),
-    /// Our mean under the SPEC reward, for Table 2's numbers of runs of another reading.
+    /// Our mean under the SPEC reward, for Table 2's numbers of runs of another reading read
+    /// in their own.
     pub spec: Option<Interval>,
 }
 
