@@ -7,7 +7,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::cells::{cells, CellKey};
-use super::runs::{curves, RunInfo};
+use super::runs::{curves, RunInfo, Units};
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap_ci, iqm, mean};
 use crate::experiment::RunState;
@@ -381,15 +381,19 @@ pub fn learning_curves(
 }
 
 /// Writes `stem.png` and `stem.svg` of learning-curve panels into `dir`: the trailing mean of
-/// the return per episode, the threshold drawn.
+/// the return per episode (in `report.units`), the threshold drawn.
 pub fn save_learning_curves(
     dir: &Path,
     stem: &str,
     panels: &[Panel],
     cfg: &ReportConfig,
 ) -> anyhow::Result<()> {
+    let units = match cfg.units {
+        Units::Own => "",
+        Units::Spec => "SPEC-reward ",
+    };
     let label = format!(
-        "return, trailing {}-episode mean (IQM of seeds)",
+        "{units}return, trailing {}-episode mean (IQM of seeds)",
         cfg.window
     );
     let axes = Axes {
