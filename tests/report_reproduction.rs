@@ -2,13 +2,13 @@
 //! TD3 under the |eta| reading with the SPEC-reward return recorded; each of the paper's
 //! numbers is the paper's (typed here from its Tables 2-4), our Table 2 means are the means
 //! over seeds of the late-stage returns read here from each run's `episodes.parquet` (own and
-//! SPEC reward), the Tables 3 and 4 means are those of `table3.csv` and `table4.csv`, and the
-//! ratio and the interval's verdict follow from them. And a whole report under the SPEC reward
-//! (`report.units = "spec"`), read against the same returns.
+//! SPEC reward), the Tables 3 and 4 means those of each seed's evaluation episodes read here
+//! from its `eval.parquet`, and the ratio and the interval's verdict follow from them. And a
+//! whole report under the SPEC reward (`report.units = "spec"`), read against the same returns.
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use common::tiny::Tiny;
@@ -36,35 +36,69 @@ fn report(dir: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
-/// The late-stage mean of `column` (episodes 8..16 of 16: the report's default late half) of
-/// each run of `exp` trained with `algorithm` at `p`, averaged over those runs.
-fn late_mean(exp: &Path, algorithm: &str, p: f64, column: &str) -> f64 {
-    let mut per_run = Vec::new();
+/// A parquet file read back by polars' own reader.
+fn parquet(path: &Path) -> DataFrame {
+    let file = std::fs::File::open(path).unwrap();
+    ParquetReader::new(file).finish().unwrap()
+}
+
+/// The sealed runs of `exp` trained with `algorithm` at `p` (two: the sweep's seeds).
+fn trained(exp: &Path, algorithm: &str, p: f64) -> Vec<PathBuf> {
     // The report's figures share the directory with the runs.
-    for dir in common::run_dirs(exp)
-        .iter()
+    let runs: Vec<PathBuf> = common::run_dirs(exp)
+        .into_iter()
         .filter(|d| d.join("DONE").exists())
-    {
-        let config: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap())
-                .unwrap();
-        let c = &config["config"];
-        if c["algorithm"] != algorithm || c["env"]["p"].as_f64() != Some(p) {
-            continue;
-        }
-        let file = std::fs::File::open(dir.join("episodes.parquet")).unwrap();
-        let df = ParquetReader::new(file).finish().unwrap();
-        let returns = numbers(&df, column);
-        assert_eq!(returns.len(), 16);
-        per_run.push(returns[8..].iter().sum::<f64>() / 8.0);
-    }
-    assert_eq!(per_run.len(), 2, "{algorithm} p = {p}");
-    per_run.iter().sum::<f64>() / 2.0
+        .filter(|d| {
+            let text = std::fs::read_to_string(d.join("config.json")).unwrap();
+            let config: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let c = &config["config"];
+            c["algorithm"] == algorithm && c["env"]["p"].as_f64() == Some(p)
+        })
+        .collect();
+    assert_eq!(runs.len(), 2, "{algorithm} p = {p}");
+    runs
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// The late-stage mean of `column` (episodes 8..16 of 16: the report's default late half) of
+/// each run trained with `algorithm` at `p`, averaged over those runs.
+fn late_mean(exp: &Path, algorithm: &str, p: f64, column: &str) -> f64 {
+    let per_run: Vec<f64> = trained(exp, algorithm, p)
+        .iter()
+        .map(|dir| {
+            let returns = numbers(&parquet(&dir.join("episodes.parquet")), column);
+            assert_eq!(returns.len(), 16);
+            mean(&returns[8..])
+        })
+        .collect();
+    mean(&per_run)
+}
+
+/// Each run's mean of `column` over its evaluation episodes at `p` (`eval.parquet`), for the
+/// runs trained with `algorithm` at `p`, averaged over those runs.
+fn eval_mean(exp: &Path, algorithm: &str, p: f64, column: &str) -> f64 {
+    let per_run: Vec<f64> = trained(exp, algorithm, p)
+        .iter()
+        .map(|dir| {
+            let df = parquet(&dir.join("eval.parquet"));
+            let (ps, values) = (numbers(&df, "p"), numbers(&df, column));
+            let at: Vec<f64> = (0..df.height())
+                .filter(|&i| ps[i] == p)
+                .map(|i| values[i])
+                .collect();
+            assert!(!at.is_empty());
+            mean(&at)
+        })
+        .collect();
+    mean(&per_run)
 }
 
 /// A tiny sweep of TD3 under the |eta| reading, `train.spec_return` as given, at p = 0 and
 /// 0.25 under uniform and AER replay, 2 seeds: its experiment directory.
-fn sweep(dir: &Path, spec_return: bool) -> std::path::PathBuf {
+fn sweep(dir: &Path, spec_return: bool) -> PathBuf {
     let spec = Tiny {
         name: "candidate",
         seeds: 2,
@@ -138,28 +172,32 @@ fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
         assert_eq!(paper[row(2.0, algorithm, p, "reward variance")], numbers[1]);
         assert_eq!(paper[row(2.0, algorithm, p, "episodes to -40")], numbers[2]);
     }
-    // Tables 3 and 4: the means of the tables' own mean-over-seeds rows.
+    // Tables 3 and 4: each seed's mean over its evaluation episodes at the table's p,
+    // averaged over the seeds.
     let i = row(3.0, "aerdpg", 0.0, "sway settling time (s)");
     assert_eq!(paper[i], PAPER_AERDPG_SWAY_SETTLING);
-    for (table, file, quantity, column) in [
+    for (table, p, quantity, column) in [
         (
             3.0,
-            "table3.csv",
+            0.0,
             "heave steady-state error (m)",
             "steady_state_error_z",
         ),
-        (4.0, "table4.csv", "mean |y| (m)", "mean_abs_y"),
+        (3.0, 0.0, "sway overshoot (m)", "overshoot_y"),
+        (4.0, 0.25, "mean |y| (m)", "mean_abs_y"),
     ] {
-        let t = read_csv(&exp.join(file));
-        let controllers = strings(&t, "controller");
-        let j = (0..t.height())
-            .find(|&j| controllers[j] == "TD3 + AER (mean of 2 seeds)")
-            .unwrap_or_else(|| panic!("{t}"));
-        let p = if table == 3.0 { 0.0 } else { 0.25 };
-        assert_eq!(
-            ours[row(table, "aerdpg", p, quantity)],
-            numbers(&t, column)[j]
+        let expected = eval_mean(&exp, "aerdpg", p, column);
+        let got = ours[row(table, "aerdpg", p, quantity)];
+        assert!(
+            (got - expected).abs() < 1e-12,
+            "{quantity}: {got} vs {expected}"
         );
+    }
+    // Table 2's average reward is over both runs of its cell, in either reward.
+    let i = row(2.0, "ddpg", 0.25, "average reward");
+    for prefix in ["ours", "spec"] {
+        assert_eq!(numbers(&df, &format!("{prefix}_seeds"))[i], 2.0);
+        assert_eq!(numbers(&df, &format!("{prefix}_seeds_of"))[i], 2.0);
     }
     // Each ratio is ours / paper, and the interval holds the paper's number or not.
     let (ratio, lo, hi, holds) = (
@@ -168,8 +206,9 @@ fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
         numbers(&df, "ours_ci_high"),
         strings(&df, "ours_holds"),
     );
+    let seeds = numbers(&df, "ours_seeds");
     for i in 0..df.height() {
-        if ours[i].is_nan() {
+        if ours[i].is_nan() || seeds[i] < 2.0 {
             assert_eq!(holds[i], "");
             continue;
         }
@@ -177,19 +216,19 @@ fn the_papers_numbers_stand_beside_ours_in_own_and_spec_reward() {
         let inside = lo[i] <= paper[i] && paper[i] <= hi[i];
         assert_eq!(holds[i], if inside { "yes" } else { "no" });
     }
-    // Only Table 2 measures a reward (its episodes to -40 only where a run reaches it).
-    assert!((0..df.height()).all(|i| tables[i] == 2.0 || spec_mean[i].is_nan()));
 }
 
 /// `report.units = "spec"`: every run's Table 2 metrics are its late-stage SPEC-reward
 /// returns (read back here from `episodes.parquet`), in a subset of its own beside the runs'
-/// own; runs made without `train.spec_return` are refused, naming the run and the key.
+/// own, whose reproduction table is the own report's SPEC column; runs made without
+/// `train.spec_return` are refused, naming the key.
 #[test]
 fn a_report_under_the_spec_reward_reads_every_run_in_it() {
     let dir = tempfile::tempdir().unwrap();
     let exp = sweep(dir.path(), true);
-    assert!(report(&exp, &[]).status.success());
-    let out = report(&exp, &["report.units=spec"]);
+    let beside = ["report.reproduction=true", "report.td3_as_paper=true"];
+    assert!(report(&exp, &beside).status.success());
+    let out = report(&exp, &[beside[0], beside[1], "report.units=spec"]);
     assert!(out.status.success(), "{}", common::stderr(&out));
     let spec_dir = exp.join("subsets").join("units=spec");
     for (dir, column) in [(&exp, "return"), (&spec_dir, "return_spec")] {
@@ -204,11 +243,10 @@ fn a_report_under_the_spec_reward_reads_every_run_in_it() {
                 .filter(|&i| algorithms[i] == algorithm && ps[i] == p)
                 .map(|i| rewards[i])
                 .collect();
-            let mean = of.iter().sum::<f64>() / of.len() as f64;
             let expected = late_mean(&exp, algorithm, p, column);
             assert!(
-                (mean - expected).abs() < 1e-9,
-                "{column}: {mean} vs {expected}"
+                (mean(&of) - expected).abs() < 1e-9,
+                "{column}: {of:?} vs {expected}"
             );
         }
     }
@@ -216,6 +254,26 @@ fn a_report_under_the_spec_reward_reads_every_run_in_it() {
     assert!(
         table2.contains("Every return here is under the SPEC reward"),
         "{table2}"
+    );
+    let (own, spec) = (
+        read_csv(&exp.join("reproduction.csv")),
+        read_csv(&spec_dir.join("reproduction.csv")),
+    );
+    assert_eq!(own.height(), spec.height());
+    let (a, b, tables) = (
+        numbers(&own, "spec_mean"),
+        numbers(&spec, "ours_mean"),
+        numbers(&own, "table"),
+    );
+    for i in (0..own.height()).filter(|&i| tables[i] == 2.0) {
+        assert!(
+            a[i] == b[i] || (a[i].is_nan() && b[i].is_nan()),
+            "{own}\n{spec}"
+        );
+    }
+    assert!(
+        spec.column("spec_mean").is_err(),
+        "no SPEC column beside SPEC"
     );
 
     let other = tempfile::tempdir().unwrap();

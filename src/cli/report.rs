@@ -19,8 +19,8 @@ pub struct ReportArgs {
     dir: PathBuf,
     /// Report the runs of another experiment directory beside this one's (repeatable), e.g.
     /// `--with results/table2 --only env.p=0.25` to set a study's cells beside Table 2's: the
-    /// tables then go to DIR/subsets/with=<name>,<filters>/ and compare the learners cell by
-    /// cell (`learners`).
+    /// tables then go to DIR/subsets/with=<name>,<filters>/ (`...,units=spec/` with `--set
+    /// report.units=spec`) and compare the learners cell by cell (`learners`).
     #[arg(long = "with", value_name = "DIR")]
     with: Vec<PathBuf>,
     /// Set this report's verdicts on the paper's Table 2 claims beside those of another
@@ -32,8 +32,9 @@ pub struct ReportArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
     /// Report only the runs whose config has KEY=VALUE, or of a variant (variant=NAME); the
-    /// tables then go to DIR/subsets/<filters>/ (repeat a key for alternatives; with
-    /// `--set report.units=spec`, to DIR/subsets/<filters>,units=spec/).
+    /// tables then go to DIR/subsets/<filters>/ (repeat a key for alternatives). With `--set
+    /// report.units=spec` a report goes to DIR/subsets/<filters>,units=spec/, or to
+    /// DIR/subsets/units=spec/ without filters.
     #[arg(long, value_name = "KEY=VALUE")]
     only: Vec<String>,
     /// Report only the sealed runs (done or failed), as if the unfinished ones were not there:

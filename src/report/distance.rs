@@ -9,7 +9,7 @@ use sha2::{Digest, Sha256};
 use super::controllers::{evaluated, Group};
 use super::metrics::RunMetrics;
 use super::paper;
-use super::runs::{run_metrics, RunInfo, Units};
+use super::runs::{has_spec_returns, run_metrics, RunInfo, Units};
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap, mean, percentile_interval, Resampled};
 use super::table::{pretty, raw, Columns, Table};
@@ -308,11 +308,7 @@ pub fn write(out: &Path, runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result
     // without `train.spec_return` has no such numbers.
     let with_spec: Vec<RunInfo> = trained
         .iter()
-        .filter(|r| {
-            r.config
-                .as_ref()
-                .is_some_and(|c| c.env.reward.is_spec() || c.train.spec_return)
-        })
+        .filter(|r| has_spec_returns(r))
         .cloned()
         .collect();
     let spec = run_metrics(&with_spec, cfg.metrics(), Units::Spec)?;

@@ -82,14 +82,30 @@ pub struct Beside {
     pub digits: usize,
     /// The paper's number.
     pub paper: f64,
-    /// Our mean with its interval, in the report's units (`report.units`; None: no seed has a
-    /// value).
-    pub ours: Option<Interval>,
+    /// Ours, in the report's units (`report.units`).
+    pub ours: Measured,
+    /// Ours under the SPEC reward, for Table 2's numbers of runs of another reading read in
+    /// their own.
+    pub spec: Option<Measured>,
+}
+
+/// Our mean over a cell's seeds, with its interval and how many seeds it is over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    /// The mean and its interval (None: no seed has a value).
+    pub interval: Option<Interval>,
     /// How many of the cell's seeds have a value, and of how many.
     pub seeds: (usize, usize),
-    /// Our mean under the SPEC reward, for Table 2's numbers of runs of another reading read
-    /// in their own.
-    pub spec: Option<Interval>,
+}
+
+impl Measured {
+    /// Whether our interval holds `paper`; None without an interval over 2 seeds or more (one
+    /// seed's is a point, and says nothing of the spread).
+    pub fn holds(&self, paper: f64) -> Option<bool> {
+        self.interval
+            .filter(|_| self.seeds.0 >= 2)
+            .map(|i| i.lo <= paper && paper <= i.hi)
+    }
 }
 
 /// A mean with the bounds of its interval.
@@ -101,11 +117,4 @@ pub struct Interval {
     pub lo: f64,
     /// Its upper bound.
     pub hi: f64,
-}
-
-impl Interval {
-    /// Whether `x` lies inside the interval (bounds included).
-    pub fn holds(&self, x: f64) -> bool {
-        self.lo <= x && x <= self.hi
-    }
 }

@@ -7,66 +7,66 @@
 
 use std::path::Path;
 
-use super::paper::{Beside, Interval};
+use super::paper::{Beside, Interval, Measured};
 use super::robustness_cells::median;
-use super::runs::{run_metrics, RunInfo, Units};
+use super::runs::{has_spec_returns, run_metrics, RunInfo, Units};
 use super::settings::ReportConfig;
 use super::table::{pretty, raw, Columns, Table};
 use super::table2::{self, table2_cells, Cell};
 use super::tables34;
 
 /// Ours / the paper's (None without ours).
-fn ratio(ours: Option<Interval>, paper: f64) -> Option<f64> {
-    ours.map(|o| o.mean / paper)
+fn ratio(ours: &Measured, paper: f64) -> Option<f64> {
+    ours.interval.map(|i| i.mean / paper)
 }
 
 /// The factor between ours and the paper's, the larger of ours / paper and its inverse (1: the
 /// paper's number; 2: off by a factor of two either way), or None where the signs differ.
-pub fn factor(ours: Option<Interval>, paper: f64) -> Option<f64> {
+pub fn factor(ours: &Measured, paper: f64) -> Option<f64> {
     ratio(ours, paper)
         .filter(|r| *r > 0.0 && r.is_finite())
         .map(|r| r.max(1.0 / r))
 }
 
-/// One table's summary: how many of its numbers our intervals hold, of how many we have, and
-/// the median factor between ours and the paper's ([`factor`]).
+/// One table's summary: how many of its numbers our intervals hold, of how many have an
+/// interval over 2 seeds or more ([`Measured::holds`]), and the median factor over every
+/// number we have ([`factor`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
     /// The paper's table.
     pub table: u8,
     /// Numbers whose interval holds the paper's.
     pub held: usize,
-    /// Numbers we have.
+    /// Numbers with an interval to hold it.
     pub compared: usize,
-    /// The median factor over them (None: none has one).
+    /// The median factor (None: no number has one).
     pub median_factor: Option<f64>,
 }
 
 /// The summary of each table among `rows` that has numbers in the units `units` picks (own
 /// or SPEC).
-pub fn summaries(rows: &[Beside], units: fn(&Beside) -> Option<Interval>) -> Vec<Summary> {
+pub fn summaries(rows: &[Beside], units: fn(&Beside) -> Option<&Measured>) -> Vec<Summary> {
     let mut tables: Vec<u8> = rows
         .iter()
-        .filter(|r| units(r).is_some())
+        .filter(|r| units(r).is_some_and(|m| m.interval.is_some()))
         .map(|r| r.table)
         .collect();
+    tables.sort_unstable();
     tables.dedup();
     tables
         .into_iter()
         .map(|table| {
-            let of: Vec<(Interval, f64)> = rows
+            let of: Vec<(&Measured, f64)> = rows
                 .iter()
                 .filter(|r| r.table == table)
-                .filter_map(|r| units(r).map(|i| (i, r.paper)))
+                .filter_map(|r| units(r).map(|m| (m, r.paper)))
                 .collect();
-            let factors: Vec<f64> = of
-                .iter()
-                .filter_map(|(i, p)| factor(Some(*i), *p))
-                .collect();
+            let verdicts: Vec<bool> = of.iter().filter_map(|(m, p)| m.holds(*p)).collect();
+            let factors: Vec<f64> = of.iter().filter_map(|(m, p)| factor(m, *p)).collect();
             Summary {
                 table,
-                held: of.iter().filter(|(i, p)| i.holds(*p)).count(),
-                compared: of.len(),
+                held: verdicts.iter().filter(|h| **h).count(),
+                compared: verdicts.len(),
                 median_factor: (!factors.is_empty()).then(|| median(&factors)),
             }
         })
@@ -92,45 +92,53 @@ fn interval_raw(i: Option<Interval>) -> Vec<String> {
         .to_vec()
 }
 
-/// "yes", "no" or "" (nothing to compare).
-fn held_text(i: Option<Interval>, paper: f64) -> String {
-    i.map_or(String::new(), |i| {
-        if i.holds(paper) { "yes" } else { "no" }.into()
-    })
+/// Ours under the SPEC reward: Table 2's alone (Tables 3 and 4 measure no reward).
+fn under_spec(r: &Beside) -> Option<&Measured> {
+    r.spec.as_ref().filter(|_| r.table == 2)
 }
 
-/// Our interval under the SPEC reward: Table 2's alone (Tables 3 and 4 measure no reward).
-fn under_spec(r: &Beside) -> Option<Interval> {
-    r.spec.filter(|_| r.table == 2)
-}
-
-/// The columns of an interval in one unit (own or SPEC): ours, the ratio, whether it holds the
-/// paper's number; blank where `units` measures nothing of the row's table.
+/// The columns of ours in one unit (own or SPEC, `units`; None: blank): the mean with its
+/// interval, the seeds it is over, the ratio, whether the interval holds the paper's number.
 fn unit_columns<'a>(
     columns: Columns<'a, Beside>,
-    name: &str,
+    header: &str,
     prefix: &str,
-    pct: &str,
-    units: fn(&Beside) -> Option<Interval>,
-    measured: fn(&Beside) -> bool,
+    units: fn(&Beside) -> Option<&Measured>,
 ) -> Columns<'a, Beside> {
     let csv = ["mean", "ci_low", "ci_high"].map(|s| format!("{prefix}_{s}"));
-    let blank = move |r: &Beside, text: String| if measured(r) { text } else { String::new() };
     columns
+        .column(header, &csv.each_ref().map(String::as_str), move |r| {
+            let i = units(r).and_then(|m| m.interval);
+            let text = units(r).map_or(String::new(), |_| interval_text(i, r.digits));
+            (text, interval_raw(i))
+        })
         .column(
-            format!("ours, {name}: mean [{pct} CI]"),
-            &csv.each_ref().map(String::as_str),
+            "seeds",
+            &[&format!("{prefix}_seeds"), &format!("{prefix}_seeds_of")],
             move |r| {
-                let text = interval_text(units(r), r.digits);
-                (blank(r, text), interval_raw(units(r)))
+                let Some(Measured { seeds: (n, of), .. }) = units(r) else {
+                    return (String::new(), vec![String::new(), String::new()]);
+                };
+                let text = if n < of {
+                    format!("{n} of {of}")
+                } else {
+                    n.to_string()
+                };
+                (text, vec![n.to_string(), of.to_string()])
             },
         )
         .column("ours / paper", &[&format!("{prefix}_ratio")], move |r| {
-            let v = ratio(units(r), r.paper);
-            (blank(r, pretty(v, 2)), vec![raw(v)])
+            let v = units(r).and_then(|m| ratio(m, r.paper));
+            (
+                units(r).map_or(String::new(), |_| pretty(v, 2)),
+                vec![raw(v)],
+            )
         })
         .column("in the interval", &[&format!("{prefix}_holds")], move |r| {
-            let t = held_text(units(r), r.paper);
+            let held = units(r).and_then(|m| m.holds(r.paper));
+            let t = held
+                .map_or("", |h| if h { "yes" } else { "no" })
+                .to_string();
             (t.clone(), vec![t])
         })
 }
@@ -156,79 +164,63 @@ fn table(rows: &[Beside], spec: bool, cfg: &ReportConfig) -> Table {
         })
         .column("paper", &["paper"], |r: &Beside| {
             (pretty(Some(r.paper), r.digits), vec![raw(Some(r.paper))])
-        })
-        .column("seeds", &["seeds", "seeds_of"], |r: &Beside| {
-            let (n, of) = r.seeds;
-            let text = if n < of {
-                format!("{n} of {of}")
-            } else {
-                n.to_string()
-            };
-            (text, vec![n.to_string(), of.to_string()])
         });
-    let units = match cfg.units {
-        Units::Own => "own reward",
-        Units::Spec => "SPEC reward",
-    };
-    columns = unit_columns(columns, units, "ours", &pct, |r| r.ours, |_| true);
+    columns = unit_columns(columns, &format!("ours: mean [{pct} CI]"), "ours", |r| {
+        Some(&r.ours)
+    });
     if spec {
-        columns = unit_columns(columns, "SPEC reward", "spec", &pct, under_spec, |r| {
-            r.table == 2
-        });
+        let header = format!("Table 2 under the SPEC reward: mean [{pct} CI]");
+        columns = unit_columns(columns, &header, "spec", under_spec);
     }
     columns.table(rows)
 }
 
 /// The notes below the table: per table, how many numbers our intervals hold and the median
-/// factor, in each unit.
+/// factor, Table 2's in the report's units and, where `spec`, under the SPEC reward.
 fn notes(rows: &[Beside], spec: bool, cfg: &ReportConfig) -> String {
-    let line = |units: fn(&Beside) -> Option<Interval>| {
-        summaries(rows, units)
-            .iter()
-            .map(|s| {
-                let factor = s
-                    .median_factor
-                    .map_or(String::new(), |f| format!(", median factor {f:.2}"));
-                format!(
-                    "Table {}: {} of {} in the interval{factor}",
-                    s.table, s.held, s.compared
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("; ")
+    let line = |s: &Summary, units: &str| {
+        let factor = s
+            .median_factor
+            .map_or(String::new(), |f| format!(", median factor {f:.2}"));
+        let table = if s.table == 2 {
+            format!("Table 2 ({units})")
+        } else {
+            format!("Table {}", s.table)
+        };
+        format!(
+            "{table}: {} of {} in the interval{factor}",
+            s.held, s.compared
+        )
     };
-    let units = match cfg.units {
-        Units::Own => "In the runs' own reward",
-        Units::Spec => "Under the SPEC reward",
-    };
-    let mut s = format!("\n{units}: {}.\n", line(|r| r.ours));
+    let mut lines: Vec<String> = summaries(rows, |r| Some(&r.ours))
+        .iter()
+        .map(|s| line(s, cfg.units.reward()))
+        .collect();
     if spec {
-        s += &format!(
-            "Under the SPEC reward (Tables 3 and 4 measure no reward): {}.\n",
-            line(under_spec)
+        lines.extend(
+            summaries(rows, under_spec)
+                .iter()
+                .map(|s| line(s, Units::Spec.reward())),
         );
     }
-    s
+    format!(
+        "\n{}.\n\nA number counts as in the interval or not only where its interval is over 2 seeds or more; the median \
+         factor is over every number we have.\n",
+        lines.join("; ")
+    )
 }
 
 /// The cells of `runs` under the SPEC reward, where some run reads the reward otherwise (its
 /// Table 2 in the paper's units if the paper's reward is SPEC's); none where every run is of
 /// the SPEC reading, or where the report reads every return under it already.
 fn spec_cells(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<Cell>> {
-    if cfg.units == Units::Spec {
-        return Ok(Vec::new());
-    }
-    let reading = |r: &RunInfo| {
-        r.config
-            .as_ref()
-            .map(|c| (c.env.reward.is_spec(), c.train.spec_return))
-    };
-    if runs.iter().all(|r| reading(r).is_none_or(|(spec, _)| spec)) {
+    let other_reading = |r: &RunInfo| r.config.as_ref().is_some_and(|c| !c.env.reward.is_spec());
+    if cfg.units == Units::Spec || !runs.iter().any(other_reading) {
         return Ok(Vec::new());
     }
     let with_spec: Vec<RunInfo> = runs
         .iter()
-        .filter(|r| reading(r).is_some_and(|(spec, recorded)| spec || recorded))
+        .filter(|r| has_spec_returns(r))
         .cloned()
         .collect();
     let metrics = run_metrics(&with_spec, cfg.metrics(), Units::Spec)?;
@@ -258,10 +250,11 @@ pub fn write(
     let intro = format!(
         "# The paper's numbers, reproduced or not\n\n\
          Each number of the paper's Tables 2-4 that a cell of this report stands for ({learner}): our mean over the cell's seeds \
-         with its {:.0} % interval over seeds (Table 2 as in `table2.md`: episodes over the runs that reach the threshold; \
+         with its {:.0} % interval over seeds (Table 2 as in `table2.md`, in {}: episodes over the runs that reach the threshold; \
          Tables 3 and 4 as in `table3.md` and `table4.md`: over the seeds that have a value), the ratio ours / paper, and \
          whether the interval holds the paper's number.{}\n\n",
         cfg.confidence * 100.0,
+        cfg.units.reward(),
         if with_spec {
             " Table 2 also under the SPEC reward, from the SPEC-reward returns the runs of another reading record."
         } else {
@@ -283,7 +276,7 @@ mod tests {
     use super::*;
     use crate::replay::Algorithm;
 
-    fn beside(table: u8, paper: f64, ours: Option<(f64, f64, f64)>) -> Beside {
+    fn beside(table: u8, paper: f64, ours: Option<(f64, f64, f64)>, seeds: usize) -> Beside {
         Beside {
             table,
             algorithm: Algorithm::Aerdpg,
@@ -292,79 +285,50 @@ mod tests {
             quantity: "q".into(),
             digits: 2,
             paper,
-            ours: ours.map(|(mean, lo, hi)| Interval { mean, lo, hi }),
-            seeds: (10, 10),
+            ours: Measured {
+                interval: ours.map(|(mean, lo, hi)| Interval { mean, lo, hi }),
+                seeds: (seeds, 10),
+            },
             spec: None,
         }
     }
 
     /// A worked example: Table 2's -20 against the paper's -16 is a factor 1.25 and its
     /// interval [-22, -18] misses -16; 800 against 400 is a factor 2 and [300, 900] holds it;
-    /// Table 3's 0.5 against 1 is a factor 2 (either way) and holds nothing; a number we do not
-    /// have counts in neither.
+    /// one seed's -16 is the paper's number but no interval to hold it; Table 3's 0.5 against 1
+    /// is a factor 2 (either way) and holds nothing; a number we do not have counts in neither.
     #[test]
     fn each_table_counts_what_its_intervals_hold_and_the_median_factor() {
         let rows = [
-            beside(2, -16.0, Some((-20.0, -22.0, -18.0))),
-            beside(2, 400.0, Some((800.0, 300.0, 900.0))),
-            beside(2, 647.0, None),
-            beside(3, 1.0, Some((0.5, 0.4, 0.6))),
+            beside(2, -16.0, Some((-20.0, -22.0, -18.0)), 10),
+            beside(2, 400.0, Some((800.0, 300.0, 900.0)), 10),
+            beside(2, -16.0, Some((-16.0, -16.0, -16.0)), 1),
+            beside(2, 647.0, None, 0),
+            beside(3, 1.0, Some((0.5, 0.4, 0.6)), 10),
         ];
-        assert_eq!(factor(rows[0].ours, -16.0), Some(1.25));
-        assert!((factor(rows[3].ours, 1.0).unwrap() - 2.0).abs() < 1e-12);
-        assert_eq!(
-            factor(
-                Some(Interval {
-                    mean: 5.0,
-                    lo: 4.0,
-                    hi: 6.0
-                }),
-                -5.0
-            ),
-            None
-        );
-        let s = summaries(&rows, |r| r.ours);
-        assert_eq!(
-            s,
-            [
-                Summary {
-                    table: 2,
-                    held: 1,
-                    compared: 2,
-                    median_factor: Some(1.625),
-                },
-                Summary {
-                    table: 3,
-                    held: 0,
-                    compared: 1,
-                    median_factor: Some(2.0),
-                },
-            ]
-        );
+        assert_eq!(factor(&rows[0].ours, -16.0), Some(1.25));
+        assert_eq!(factor(&rows[4].ours, 1.0), Some(2.0));
+        assert_eq!(factor(&rows[0].ours, 16.0), None);
+        assert_eq!(rows[2].ours.holds(-16.0), None);
+        let s = summaries(&rows, |r| Some(&r.ours));
+        let summary = |table, held, compared, f| Summary {
+            table,
+            held,
+            compared,
+            median_factor: Some(f),
+        };
+        assert_eq!(s, [summary(2, 1, 2, 1.25), summary(3, 0, 1, 2.0)]);
         let t = table(&rows, false, &ReportConfig::default());
-        assert_eq!(
-            t.raw[0][t
-                .csv_headers
-                .iter()
-                .position(|h| h == "ours_holds")
-                .unwrap()],
-            "no"
-        );
-        assert_eq!(
-            t.raw[1][t
-                .csv_headers
-                .iter()
-                .position(|h| h == "ours_ratio")
-                .unwrap()],
-            "2"
-        );
-        assert_eq!(
-            t.raw[2][t
-                .csv_headers
-                .iter()
-                .position(|h| h == "ours_holds")
-                .unwrap()],
-            ""
-        );
+        let cell = |row: usize, name: &str| {
+            let i = t.csv_headers.iter().position(|h| h == name).unwrap();
+            t.raw[row][i].clone()
+        };
+        assert_eq!(cell(0, "ours_holds"), "no");
+        assert_eq!(cell(1, "ours_holds"), "yes");
+        assert_eq!(cell(1, "ours_ratio"), "2");
+        assert_eq!(cell(2, "ours_holds"), "");
+        assert_eq!(cell(2, "ours_seeds"), "1");
+        assert_eq!(cell(3, "ours_holds"), "");
+        assert_eq!(cell(3, "ours_mean"), "");
     }
 }

@@ -108,6 +108,24 @@ pub enum Units {
     Spec,
 }
 
+impl Units {
+    /// The reward's name in a table's text.
+    pub fn reward(self) -> &'static str {
+        match self {
+            Units::Own => "the runs' own reward",
+            Units::Spec => "the SPEC reward",
+        }
+    }
+}
+
+/// Whether `run` has its training returns under the SPEC reward: a run of the SPEC reading,
+/// or of another that records them (`train.spec_return`).
+pub fn has_spec_returns(run: &RunInfo) -> bool {
+    run.config
+        .as_ref()
+        .is_some_and(|c| c.env.reward.is_spec() || c.train.spec_return)
+}
+
 /// The columns of `run`'s `episodes.parquet` that hold its returns in `units`, or why it has
 /// none: a run of another reading made without `train.spec_return`.
 fn return_columns(run: &RunInfo, units: Units) -> anyhow::Result<(&'static str, &'static str)> {

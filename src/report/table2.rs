@@ -6,7 +6,7 @@ use std::path::Path;
 use super::cells::{cells, CellKey};
 use super::columns::CellColumns;
 use super::metrics::RunMetrics;
-use super::paper::{self, Beside, Interval};
+use super::paper::{self, Beside, Interval, Measured};
 use super::runs::RunInfo;
 use super::settings::{ReportConfig, Resamples};
 use super::stats;
@@ -176,6 +176,10 @@ pub fn paper_beside(cells: &[Cell], spec: &[Cell], cfg: &ReportConfig) -> Vec<Be
     for c in cells {
         let Some(paper) = c.paper else { continue };
         let under_spec = spec.iter().find(|s| s.key == c.key && s.p == c.p);
+        let measured = |c: &Cell, of: &Of| Measured {
+            interval: of(c).interval(),
+            seeds: (of(c).n, c.done),
+        };
         for (quantity, digits, of, paper_of) in &quantities {
             out.push(Beside {
                 table: 2,
@@ -185,9 +189,8 @@ pub fn paper_beside(cells: &[Cell], spec: &[Cell], cfg: &ReportConfig) -> Vec<Be
                 quantity: quantity.clone(),
                 digits: *digits,
                 paper: paper_of(paper),
-                ours: of(c).interval(),
-                seeds: (of(c).n, c.done),
-                spec: under_spec.and_then(|s| of(s).interval()),
+                ours: measured(c, of),
+                spec: under_spec.map(|s| measured(s, of)),
             });
         }
     }

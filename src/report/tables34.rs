@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::cells::SPEC_RETURN_COLUMN;
 use super::controllers::{evaluated, median_seed, paper_algorithms, pd_group, spec_return, Group};
-use super::paper::{self, Beside, Interval};
+use super::paper::{self, Beside, Interval, Measured};
 use super::runs::RunInfo;
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap_ci, mean};
@@ -294,25 +294,38 @@ const TABLE4: [Metric; 4] = [
 /// the actors trained and tested at p = 0, Table 4 of those trained at p = 0.25 (else at 0,
 /// as Table 4 takes them) and tested at 0.25.
 pub(super) fn paper_beside(runs: &[RunInfo], cfg: &ReportConfig) -> anyhow::Result<Vec<Beside>> {
-    let mut dynamic = evaluated(runs, 0.25, 0.25)?;
-    if dynamic.is_empty() {
-        dynamic = evaluated(runs, 0.0, 0.25)?;
-    }
     let static_groups = evaluated(runs, 0.0, 0.0)?;
-    let mut out = beside(&static_groups, (3, 0.0), &TABLE3, cfg, |a| {
+    let mut out = beside(&static_groups, (3, 0.0, 0.0), &TABLE3, cfg, |a| {
         paper::table3(a).map(Vec::from)
     });
-    out.extend(beside(&dynamic, (4, 0.25), &TABLE4, cfg, |a| {
-        paper::table4(a).map(Vec::from)
-    }));
+    let (dynamic_groups, train_p) = dynamic(runs, 0.25)?;
+    out.extend(beside(
+        &dynamic_groups,
+        (4, train_p, 0.25),
+        &TABLE4,
+        cfg,
+        |a| paper::table4(a).map(Vec::from),
+    ));
     Ok(out)
 }
 
-/// The paper's numbers `of` its algorithm in `(table, p)` beside the `metrics` of each group
-/// that stands for one ([`paper_beside`]).
+/// Table 4's actors tested at `eval_p`, and where they were trained: at `eval_p` where there
+/// are any, else at p = 0.
+fn dynamic(runs: &[RunInfo], eval_p: f64) -> anyhow::Result<(Vec<Group>, f64)> {
+    let groups = evaluated(runs, eval_p, eval_p)?;
+    if groups.is_empty() {
+        Ok((evaluated(runs, 0.0, eval_p)?, 0.0))
+    } else {
+        Ok((groups, eval_p))
+    }
+}
+
+/// The paper's numbers `of` its algorithm in `(table, train_p, eval_p)` beside the `metrics`
+/// of each group that stands for one ([`paper_beside`]); a group trained at another p than
+/// it is tested at says so in its label.
 fn beside(
     groups: &[Group],
-    (table, p): (u8, f64),
+    (table, train_p, eval_p): (u8, f64, f64),
     metrics: &[Metric],
     cfg: &ReportConfig,
     of: impl Fn(Algorithm) -> Option<Vec<f64>>,
@@ -322,22 +335,29 @@ fn beside(
         let Some((algorithm, numbers)) = g.algorithm.and_then(|a| Some((a, of(a)?))) else {
             continue;
         };
+        let cell = if train_p == eval_p {
+            g.label.clone()
+        } else {
+            format!("{} (trained at p = {train_p})", g.label)
+        };
         for (m, paper) in metrics.iter().zip(numbers) {
             let s = SeedMean::of(g, m, cfg);
             out.push(Beside {
                 table,
                 algorithm,
-                p,
-                cell: g.label.clone(),
+                p: eval_p,
+                cell: cell.clone(),
                 quantity: m.header.to_string(),
                 digits: m.digits,
                 paper,
-                ours: s.mean.map(|mean| Interval {
-                    mean,
-                    lo: s.lo,
-                    hi: s.hi,
-                }),
-                seeds: (s.over, s.seeds),
+                ours: Measured {
+                    interval: s.mean.map(|mean| Interval {
+                        mean,
+                        lo: s.lo,
+                        hi: s.hi,
+                    }),
+                    seeds: (s.over, s.seeds),
+                },
                 spec: None,
             });
         }
@@ -402,15 +422,10 @@ pub(super) fn report(
         trajectories(experiment_dir, &static_groups, &base, 0.0, "figure7_static")?;
     }
 
-    // Table 4: dynamic target; actors trained at the same p where there are any, else at p = 0.
+    // Table 4: dynamic target.
     let mut rows = Vec::new();
     for eval_p in [0.25, 0.5] {
-        let mut groups = evaluated(runs, eval_p, eval_p)?;
-        let mut train_p = eval_p;
-        if groups.is_empty() {
-            groups = evaluated(runs, 0.0, eval_p)?;
-            train_p = 0.0;
-        }
+        let (mut groups, train_p) = dynamic(runs, eval_p)?;
         if groups.is_empty() {
             continue;
         }
