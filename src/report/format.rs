@@ -10,6 +10,16 @@ pub fn raw(v: Option<f64>) -> String {
     }
 }
 
+/// A value and its interval for a pretty cell, "v [lo, hi]", each rounded to `digits`.
+pub fn interval(v: Option<f64>, lo: f64, hi: f64, digits: usize) -> String {
+    format!(
+        "{} [{}, {}]",
+        pretty(v, digits),
+        pretty(Some(lo), digits),
+        pretty(Some(hi), digits)
+    )
+}
+
 /// A number rounded for a pretty cell.
 pub fn pretty(v: Option<f64>, digits: usize) -> String {
     match v {

@@ -11,7 +11,7 @@ use super::paper::{Beside, Interval, Measured};
 use super::robustness_cells::median;
 use super::runs::{has_spec_returns, run_metrics, RunInfo, Units};
 use super::settings::ReportConfig;
-use super::table::{pretty, raw, Columns, Table};
+use super::table::{interval, pretty, raw, Columns, Table};
 use super::table2::{self, table2_cells, Cell};
 use super::tables34;
 
@@ -75,14 +75,7 @@ pub fn summaries(rows: &[Beside], units: fn(&Beside) -> Option<&Measured>) -> Ve
 
 /// "mean [lo, hi]" rounded to `digits`, or "n/a".
 fn interval_text(i: Option<Interval>, digits: usize) -> String {
-    i.map_or("n/a".into(), |i| {
-        format!(
-            "{} [{}, {}]",
-            pretty(Some(i.mean), digits),
-            pretty(Some(i.lo), digits),
-            pretty(Some(i.hi), digits)
-        )
-    })
+    i.map_or("n/a".into(), |i| interval(Some(i.mean), i.lo, i.hi, digits))
 }
 
 /// The interval's three CSV cells.

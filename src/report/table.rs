@@ -1,6 +1,6 @@
 //! One table, three renderings: Markdown, CSV and LaTeX.
 
-pub use super::format::{pretty, raw};
+pub use super::format::{interval, pretty, raw};
 
 /// A table of formatted cells (Markdown/LaTeX) and raw cells (CSV).
 #[derive(Debug, Default, Clone)]

@@ -10,7 +10,7 @@ use super::paper::{self, Beside, Interval, Measured};
 use super::runs::RunInfo;
 use super::settings::{ReportConfig, Resamples};
 use super::stats;
-use super::table::{pretty, raw, Columns, Table};
+use super::table::{interval, pretty, raw, Columns, Table};
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
 
@@ -62,12 +62,7 @@ impl Aggregate {
         if self.n == 0 {
             return "n/a".into();
         }
-        format!(
-            "{} [{}, {}]",
-            pretty(Some(self.mean), digits),
-            pretty(Some(self.lo), digits),
-            pretty(Some(self.hi), digits)
-        )
+        interval(Some(self.mean), self.lo, self.hi, digits)
     }
 
     /// The mean and the interval's bounds, for the CSV.

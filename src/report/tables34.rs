@@ -10,7 +10,7 @@ use super::paper::{self, Beside, Interval, Measured};
 use super::runs::RunInfo;
 use super::settings::{ReportConfig, Resamples};
 use super::stats::{bootstrap_ci, mean};
-use super::table::{pretty, raw, Columns, Table};
+use super::table::{interval, pretty, raw, Columns, Table};
 use crate::config::Config;
 use crate::experiment::RunState;
 use crate::replay::Algorithm;
@@ -86,12 +86,7 @@ impl Value {
                 let text = if over == 0 {
                     format!("n/a{of}")
                 } else {
-                    format!(
-                        "{} [{}, {}]{of}",
-                        pretty(mean, digits),
-                        pretty(Some(lo), digits),
-                        pretty(Some(hi), digits)
-                    )
+                    format!("{}{of}", interval(mean, lo, hi, digits))
                 };
                 (text, vec![raw(mean), raw(Some(lo)), raw(Some(hi))])
             }

@@ -10,7 +10,7 @@ use std::path::Path;
 
 use super::decomposition::Measure;
 use super::CellRuns;
-use crate::report::format::{pretty, raw};
+use crate::report::format::{interval, raw};
 use crate::report::settings::{ReportConfig, Resamples};
 use crate::report::stats::{bootstrap, mean, percentile_interval};
 use crate::report::table::Columns;
@@ -164,12 +164,7 @@ pub(super) fn write(out: &Path, rows: &[Effect], cfg: &ReportConfig) -> anyhow::
                 let digits = if e.measure == Measure::Score { 2 } else { 0 };
                 let (lo, hi) = e.interval;
                 (
-                    format!(
-                        "{} [{}, {}]",
-                        pretty(Some(e.estimate), digits),
-                        pretty(Some(lo), digits),
-                        pretty(Some(hi), digits)
-                    ),
+                    interval(Some(e.estimate), lo, hi, digits),
                     vec![raw(Some(e.estimate)), raw(Some(lo)), raw(Some(hi))],
                 )
             },

@@ -195,12 +195,7 @@ pub fn write(
         .collect();
     let interval = |(v, lo, hi): (f64, f64, f64)| {
         (
-            format!(
-                "{} [{}, {}]",
-                pretty(Some(v), 2),
-                pretty(Some(lo), 2),
-                pretty(Some(hi), 2)
-            ),
+            super::format::interval(Some(v), lo, hi, 2),
             vec![raw(Some(v)), raw(Some(lo)), raw(Some(hi))],
         )
     };
